@@ -1,0 +1,1 @@
+"""The `roadreg` command line (click): parse, call one library function, print."""

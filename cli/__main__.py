@@ -1,0 +1,3 @@
+from roadreg.cli.main import main
+
+main()

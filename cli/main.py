@@ -1,0 +1,66 @@
+"""`roadreg` command group: exit 0 done, 1 could not register, 2 bad input or usage."""
+from __future__ import annotations
+
+import json
+import logging
+import sys
+
+import click
+
+from roadreg import __version__
+from roadreg.errors import RoadregError
+
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+
+
+class RoadregGroup(click.Group):
+    """Turns RoadregError into one line on stderr and exit status 2 (no traceback)."""
+
+    def invoke(self, ctx: click.Context):
+        try:
+            return super().invoke(ctx)
+        except RoadregError as exc:
+            click.echo(f"roadreg: error: {exc}", err=True)
+            ctx.exit(EXIT_BAD_INPUT)
+
+
+device_option = click.option(
+    "--device", default=None, metavar="auto|cpu|cuda",
+    help="Compute device (default $ROADREG_DEVICE or auto: the GPU when there is one).",
+)
+
+
+@click.group(cls=RoadregGroup, context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(__version__, prog_name="roadreg", message="%(prog)s %(version)s")
+@click.option("-v", "--verbose", count=True, help="Log stages and timings (-vv for debug).")
+@click.option("-q", "--quiet", is_flag=True, help="Only errors.")
+def cli(verbose: int, quiet: bool) -> None:
+    """Register roadside camera images to prior point clouds."""
+    level = logging.ERROR if quiet else (logging.WARNING, logging.INFO, logging.DEBUG)[min(verbose, 2)]
+    logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s", stream=sys.stderr)
+
+
+@cli.command()
+@click.argument("cloud", type=click.Path(dir_okay=False))
+@click.option("--json", "as_json", is_flag=True, help="Print the statistics as JSON.")
+def info(cloud: str, as_json: bool) -> None:
+    """Points, bounds, fields, origin and density of a point cloud file."""
+    from roadreg.io import read_cloud
+
+    stats = read_cloud(cloud).statistics()
+    if as_json:
+        click.echo(json.dumps(stats, indent=2))
+        return
+    fmt = lambda v: ", ".join(f"{x:.3f}" for x in v)  # noqa: E731
+    click.echo(f"file:       {cloud}")
+    click.echo(f"points:     {stats['points']}" + (f" ({stats['dropped_nonfinite']} non-finite dropped)" if stats["dropped_nonfinite"] else ""))
+    click.echo(f"fields:     {' '.join(stats['fields'])}")
+    click.echo(f"origin:     {fmt(stats['origin'])}")
+    click.echo(f"min:        {fmt(stats['min'])}")
+    click.echo(f"max:        {fmt(stats['max'])}")
+    click.echo(f"extent m:   {fmt(stats['extent'])}")
+    click.echo(f"density:    {stats['density_per_m2']:.1f} points/m^2 over {stats['occupied_area_m2']:.0f} m^2 occupied")
+
+
+def main() -> None:
+    cli(prog_name="roadreg")

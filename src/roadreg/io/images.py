@@ -1,0 +1,41 @@
+"""Image files in and out (OpenCV), with the camera-size check."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from roadreg.errors import FormatError, InputError
+from roadreg.io.atomic import atomic_path
+
+
+def read_image(path: str | Path, gray: bool = False) -> np.ndarray:
+    """uint8/uint16 image as stored (BGR for colour) or, with gray=True, one channel."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError("no such file", path)
+    flags = cv2.IMREAD_GRAYSCALE if gray else cv2.IMREAD_UNCHANGED
+    image = cv2.imread(str(path), flags)
+    if image is None or image.size == 0:
+        raise FormatError("not an image OpenCV can decode (corrupt, truncated or unknown type)", path)
+    return image
+
+
+def write_image(path: str | Path, image: np.ndarray) -> None:
+    """Write an image (format by extension), atomically."""
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        if not cv2.imwrite(str(tmp), image):
+            raise InputError(f"OpenCV could not write an image with extension {path.suffix!r}", path)
+
+
+def to_gray_float(image: np.ndarray) -> np.ndarray:
+    """(H, W) float32 in [0, 1] from a uint8/uint16/float image, gray or BGR(A)."""
+    if image.ndim == 3:
+        image = cv2.cvtColor(image, cv2.COLOR_BGRA2GRAY if image.shape[2] == 4 else cv2.COLOR_BGR2GRAY)
+    if image.dtype == np.uint8:
+        return image.astype(np.float32) / 255.0
+    if image.dtype == np.uint16:
+        return image.astype(np.float32) / 65535.0
+    return np.clip(image.astype(np.float32), 0.0, 1.0)
