@@ -9,6 +9,8 @@ import click
 
 from roadreg import __version__
 from roadreg.errors import RoadregError
+from roadreg.render.renderer import RenderOptions
+from roadreg.render.values import APPEARANCES
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -60,6 +62,28 @@ def info(cloud: str, as_json: bool) -> None:
     click.echo(f"max:        {fmt(stats['max'])}")
     click.echo(f"extent m:   {fmt(stats['extent'])}")
     click.echo(f"density:    {stats['density_per_m2']:.1f} points/m^2 over {stats['occupied_area_m2']:.0f} m^2 occupied")
+
+
+@cli.command()
+@click.option("--cloud", required=True, type=click.Path(dir_okay=False), help="Point cloud file.")
+@click.option("--camera", required=True, type=click.Path(dir_okay=False), help="Intrinsics (camera.json, YAML).")
+@click.option("--pose", required=True, type=click.Path(dir_okay=False), help="Pose file with T_cam_from_world.")
+@click.option("--out", required=True, type=click.Path(dir_okay=False), help="View PNG to write.")
+@click.option("--xyz-out", type=click.Path(dir_okay=False), help="NPZ of per-pixel xyz, depth, valid, gray.")
+@click.option("--mode", type=click.Choice(["neighbor", "direct"]), default="neighbor", show_default=True)
+@click.option("--radius", type=int, default=None, help="Neighbour radius in px (default: adaptive per pixel).")
+@click.option("--xi", type=float, default=RenderOptions.xi, show_default=True, help="Foreground threshold (m).")
+@click.option("--appearance", type=click.Choice(APPEARANCES), default="auto", show_default=True)
+@click.option("--scale", type=float, default=1.0, show_default=True, help="Render at this fraction of the resolution.")
+@click.option("--crop-radius", type=float, default=None, help="Read only points within this many m of the camera.")
+@device_option
+def render(cloud, camera, pose, out, xyz_out, mode, radius, xi, appearance, scale, crop_radius, device) -> None:
+    """Render a photorealistic view of CLOUD at POSE (and, with --xyz-out, the 3D point of every pixel)."""
+    from roadreg.render.files import render_files
+
+    opts = RenderOptions(mode=mode, radius=radius, xi=xi, appearance=appearance, scale=scale)
+    result = render_files(cloud, camera, pose, out, xyz_out, opts, device, crop_radius)
+    click.echo(f"wrote {out} ({result.camera.width}x{result.camera.height}, {result.valid.mean():.1%} of pixels rendered)")
 
 
 def main() -> None:

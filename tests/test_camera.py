@@ -94,3 +94,16 @@ def test_bad_intrinsics(kwargs, match):
     args = dict(width=1280, height=1024, K=K, dist=[], model="pinhole") | kwargs
     with pytest.raises(CameraError, match=match):
         Camera(**args)
+
+
+def test_skew_is_applied_both_ways(rng):
+    Ks = K.copy()
+    Ks[0, 1] = 0.75
+    cam = Camera(1280, 1024, Ks, [-0.1, 0.02, 0.0, 0.0, 0.0])
+    plain = Camera(1280, 1024, Ks)
+    P = rng.uniform([-4, -3, 5], [4, 3, 40], size=(50, 3))
+    uv, _ = plain.project(P)
+    assert np.allclose(uv, (P @ Ks.T)[:, :2] / P[:, 2:], atol=1e-9)  # full K, skew included
+    uv_d, _ = cam.project(P)
+    rays = cam.unproject(uv_d)
+    assert np.allclose(rays, P / np.linalg.norm(P, axis=1, keepdims=True), atol=1e-9)

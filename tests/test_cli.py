@@ -50,3 +50,34 @@ def test_info_on_real_clouds(realdata):
         r = CliRunner().invoke(cli, ["info", "--json", str(realdata / rel)])
         assert r.exit_code == 0, (rel, r.output)
         assert _json.loads(r.output)["points"] > 30_000
+
+
+def test_render_writes_png_and_npz(tmp_path, rng):
+    import cv2
+
+    from roadreg.io.cameras import write_camera
+    from roadreg.io.poses import write_pose
+    from scenes import facing_pose, plane_cloud, small_camera
+
+    write_cloud(tmp_path / "c.laz", plane_cloud(rng, 10.0, 8.0, 0.2))
+    write_camera(tmp_path / "camera.json", small_camera())
+    write_pose(tmp_path / "pose.json", facing_pose())
+    args = ["render", "--cloud", str(tmp_path / "c.laz"), "--camera", str(tmp_path / "camera.json"), "--pose",
+            str(tmp_path / "pose.json"), "--out", str(tmp_path / "v.png"), "--xyz-out", str(tmp_path / "m.npz"),
+            "--device", "cpu", "--crop-radius", "50"]
+    r = CliRunner().invoke(cli, args)
+    assert r.exit_code == 0, r.output
+    img = cv2.imread(str(tmp_path / "v.png"), cv2.IMREAD_UNCHANGED)
+    assert img.shape == (72, 96) and img.dtype == np.uint8
+    with np.load(tmp_path / "m.npz") as z:
+        assert z["xyz"].shape == (72, 96, 3) and z["xyz"].dtype == np.float64
+        assert z["depth"].dtype == np.float32 and z["valid"].dtype == bool and z["gray"].dtype == np.float32
+        assert z["valid"].mean() > 0.95
+        # The plane is 10 m ahead. LAZ keeps 1 mm, and the few corner pixels whose windows hold too few
+        # points for a plane take the centroid's depth instead: 99 % within 2 mm, all within 10 cm.
+        err = np.abs(z["depth"][z["valid"]] - 10.0)
+        assert np.percentile(err, 99) < 2e-3 and err.max() < 0.1
+        assert np.isnan(z["xyz"][~z["valid"]]).all()
+    missing = [str(tmp_path / "missing.json") if a.endswith("camera.json") else a for a in args]
+    bad = CliRunner().invoke(cli, missing)
+    assert bad.exit_code == 2 and "missing.json: no such file" in bad.output

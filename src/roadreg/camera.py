@@ -137,12 +137,16 @@ class Camera:
                 img, _ = cv2.fisheye.projectPoints(obj, zero, zero, self.K, self.fisheye4())
             else:
                 img, _ = cv2.projectPoints(obj, zero, zero, self.K, self.dist if self.dist.size else None)
-            uv[in_front] = img.reshape(-1, 2)
+            img = img.reshape(-1, 2)
+            # OpenCV's projection ignores K[0, 1]; apply the skew term it leaves out.
+            img[:, 0] += self.K[0, 1] * (img[:, 1] - self.cy) / self.fy
+            uv[in_front] = img
         return uv, in_front
 
     def unproject(self, uv_px: np.ndarray) -> np.ndarray:
         """Unit rays (N, 3) in the camera frame through pixels uv_px (N, 2)."""
-        uv = np.asarray(uv_px, dtype=np.float64).reshape(-1, 1, 2)
+        uv = np.array(uv_px, dtype=np.float64).reshape(-1, 1, 2)
+        uv[:, 0, 0] -= self.K[0, 1] * (uv[:, 0, 1] - self.cy) / self.fy  # undo skew, which OpenCV ignores
         criteria = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-12)
         if self.model == "fisheye":
             xy = cv2.fisheye.undistortPoints(uv, self.K, self.fisheye4(), criteria=criteria)

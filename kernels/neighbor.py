@@ -1,0 +1,294 @@
+"""Neighbor rendering per pixel: foreground filter, plane fit, ray-plane intersection, IDW shading.
+
+Inputs are the resolved z-buffer (camera-frame point and value per pixel) and the
+window minimum of depth. NumPy twin: roadreg.kernels.reference.neighbor_render.
+"""
+import warp as wp
+
+SHADE_VALUES = wp.constant(0)  # inverse-distance-weighted point values (gray from RGB, intensity)
+SHADE_HEADLIGHT = wp.constant(1)  # Lambert with the light at the camera: |n . ray|
+SHADE_SKY = wp.constant(2)  # Lambert with the light overhead: |n . up|
+SHADE_DEPTH = wp.constant(3)  # inverse depth, scaled by depth_ref / d
+NO_DEPTH = wp.constant(1.0e30)
+
+
+@wp.kernel
+def window_min_rows(pixel_points: wp.array2d(dtype=wp.vec4), radius: int, out: wp.array2d(dtype=float)):
+    """Minimum camera depth over [x - r, x + r] of each row (NO_DEPTH where empty)."""
+    y, x = wp.tid()
+    w = pixel_points.shape[1]
+    best = float(NO_DEPTH)
+    for dx in range(-radius, radius + 1):
+        xx = x + dx
+        if xx >= 0 and xx < w:
+            z = pixel_points[y, xx][2]
+            if z > 0.0:
+                best = wp.min(best, z)
+    out[y, x] = best
+
+
+@wp.kernel
+def window_min_cols(rows: wp.array2d(dtype=float), radius: int, out: wp.array2d(dtype=float)):
+    """Minimum over [y - r, y + r] of the row minima: the (2r+1)^2 window minimum."""
+    y, x = wp.tid()
+    h = rows.shape[0]
+    best = float(NO_DEPTH)
+    for dy in range(-radius, radius + 1):
+        yy = y + dy
+        if yy >= 0 and yy < h:
+            best = wp.min(best, rows[yy, x])
+    out[y, x] = best
+
+
+@wp.kernel
+def front_rows(
+    pixel_points: wp.array2d(dtype=wp.vec4),
+    depth_min_wide: wp.array2d(dtype=float),
+    xi: float,
+    radius: int,
+    out: wp.array2d(dtype=wp.int32),
+):
+    """Front-layer pixels in [x - r, x + r] of each row: occupied, and within xi of their own wide-window
+    minimum depth. Counting only the front layer measures the density of the nearest surface, so a
+    dense background seen through a sparse foreground does not shrink the radius."""
+    y, x = wp.tid()
+    w = pixel_points.shape[1]
+    n = int(0)
+    for dx in range(-radius, radius + 1):
+        xx = x + dx
+        if xx >= 0 and xx < w:
+            z = pixel_points[y, xx][2]
+            if z > 0.0 and z - depth_min_wide[y, xx] <= xi:
+                n += 1
+    out[y, x] = n
+
+
+@wp.kernel
+def adaptive_radius(
+    rows: wp.array2d(dtype=wp.int32),
+    radius: int,
+    target: float,
+    min_radius: int,
+    out: wp.array2d(dtype=wp.int32),
+):
+    """Per-pixel neighbour radius from the front-layer fill f of the (2R+1)^2 window (column sums of
+    `front_rows`): the smallest r with (2r+1)^2 f >= target, clamped to [min_radius, R]."""
+    y, x = wp.tid()
+    h = rows.shape[0]
+    w = rows.shape[1]
+    n = int(0)
+    for dy in range(-radius, radius + 1):
+        yy = y + dy
+        if yy >= 0 and yy < h:
+            n += rows[yy, x]
+    if n == 0:
+        out[y, x] = radius
+        return
+    span_x = wp.min(x + radius, w - 1) - wp.max(x - radius, 0) + 1
+    span_y = wp.min(y + radius, h - 1) - wp.max(y - radius, 0) + 1
+    fill = float(n) / float(span_x * span_y)
+    r = int(wp.ceil((wp.sqrt(target / fill) - 1.0) * 0.5))
+    out[y, x] = wp.clamp(r, min_radius, radius)
+
+
+@wp.func
+def smallest_eigvec(C: wp.mat33) -> wp.vec4:
+    """Unit eigenvector of the smallest eigenvalue of a symmetric 3x3 matrix, and a planarity flag
+    (w = 1 when the two smallest eigenvalues are well separated, so a plane is defined)."""
+    p1 = C[0, 1] * C[0, 1] + C[0, 2] * C[0, 2] + C[1, 2] * C[1, 2]
+    q = (C[0, 0] + C[1, 1] + C[2, 2]) / 3.0
+    a = C[0, 0] - q
+    b = C[1, 1] - q
+    c = C[2, 2] - q
+    p = wp.sqrt((a * a + b * b + c * c + 2.0 * p1) / 6.0)
+    if p < 1.0e-12:
+        return wp.vec4(0.0, 0.0, 1.0, 0.0)
+    B = (C - wp.diag(wp.vec3(q, q, q))) / p
+    r = wp.clamp(wp.determinant(B) / 2.0, -1.0, 1.0)
+    phi = wp.acos(r) / 3.0
+    e_max = q + 2.0 * p * wp.cos(phi)
+    e_min = q + 2.0 * p * wp.cos(phi + 2.0943951023931953)
+    e_mid = 3.0 * q - e_max - e_min
+    M = C - wp.diag(wp.vec3(e_min, e_min, e_min))
+    r0 = wp.vec3(M[0, 0], M[0, 1], M[0, 2])
+    r1 = wp.vec3(M[1, 0], M[1, 1], M[1, 2])
+    r2 = wp.vec3(M[2, 0], M[2, 1], M[2, 2])
+    c01 = wp.cross(r0, r1)
+    c02 = wp.cross(r0, r2)
+    c12 = wp.cross(r1, r2)
+    n = c01
+    if wp.length_sq(c02) > wp.length_sq(n):
+        n = c02
+    if wp.length_sq(c12) > wp.length_sq(n):
+        n = c12
+    ln = wp.length(n)
+    if ln < 1.0e-20:
+        return wp.vec4(0.0, 0.0, 1.0, 0.0)
+    n = n / ln
+    flag = float(0.0)
+    if e_mid - e_min > 0.05 * (e_max - e_min) and e_max > 0.0:
+        flag = 1.0
+    return wp.vec4(n[0], n[1], n[2], flag)
+
+
+@wp.kernel
+def neighbor_render(
+    pixel_points: wp.array2d(dtype=wp.vec4),
+    pixel_index: wp.array2d(dtype=wp.int32),
+    depth_min: wp.array2d(dtype=float),
+    radius_map: wp.array2d(dtype=wp.int32),
+    rays: wp.array2d(dtype=wp.vec3),
+    R: wp.mat33,
+    t: wp.vec3,
+    up_cam: wp.vec3,
+    fixed_radius: int,
+    max_radius: int,
+    xi: float,
+    mode: int,
+    depth_ref: float,
+    gray: wp.array2d(dtype=float),
+    depth: wp.array2d(dtype=float),
+    xyz_local: wp.array2d(dtype=wp.vec3),
+    normal_cam: wp.array2d(dtype=wp.vec3),
+    source: wp.array2d(dtype=wp.int32),
+    count: wp.array2d(dtype=wp.int32),
+):
+    """fixed_radius >= 0: that radius everywhere, with depth_min precomputed (separable passes);
+    fixed_radius < 0: each pixel's radius from radius_map, grown by one while fewer than 3 foreground
+    points are found (up to max_radius); the radius used is written back to radius_map."""
+    y, x = wp.tid()
+    h = pixel_points.shape[0]
+    w = pixel_points.shape[1]
+    radius = fixed_radius
+    if fixed_radius < 0:
+        radius = radius_map[y, x]
+    dmin = float(NO_DEPTH)
+    n = float(0.0)
+    s = wp.vec3(0.0)
+    S = wp.mat33(0.0)
+    ray = rays[y, x]
+    s0 = float(0.0)
+    ref = wp.vec3(0.0)
+    while True:
+        if fixed_radius >= 0:
+            dmin = depth_min[y, x]
+        else:
+            dmin = float(NO_DEPTH)
+            for dy in range(-radius, radius + 1):
+                yy = y + dy
+                if yy >= 0 and yy < h:
+                    for dx in range(-radius, radius + 1):
+                        xx = x + dx
+                        if xx >= 0 and xx < w:
+                            z = pixel_points[yy, xx][2]
+                            if z > 0.0:
+                                dmin = wp.min(dmin, z)
+        n = float(0.0)
+        s = wp.vec3(0.0)
+        S = wp.mat33(0.0)
+        if dmin < NO_DEPTH:
+            s0 = dmin / ray[2]
+            ref = ray * s0  # a point near the surface; moments about it keep float32 well conditioned
+            for dy in range(-radius, radius + 1):
+                yy = y + dy
+                if yy >= 0 and yy < h:
+                    for dx in range(-radius, radius + 1):
+                        xx = x + dx
+                        if xx >= 0 and xx < w:
+                            pv = pixel_points[yy, xx]
+                            if pv[2] > 0.0 and pv[2] - dmin <= xi:
+                                q = wp.vec3(pv[0], pv[1], pv[2]) - ref
+                                n += 1.0
+                                s += q
+                                S += wp.outer(q, q)
+        if fixed_radius >= 0 or n >= 3.0 or radius >= max_radius:
+            break
+        radius += 1
+    if fixed_radius < 0:
+        radius_map[y, x] = radius
+    if dmin >= NO_DEPTH:
+        gray[y, x] = 0.0
+        depth[y, x] = 0.0
+        xyz_local[y, x] = wp.vec3(0.0, 0.0, 0.0)
+        normal_cam[y, x] = wp.vec3(0.0, 0.0, 0.0)
+        source[y, x] = -1
+        count[y, x] = 0
+        return
+    c = s / n
+    C = S / n - wp.outer(c, c)
+    s_centroid = s0 + wp.dot(c, ray)  # closest point of the ray to the centroid: the fallback
+    s_hit = s_centroid
+    nrm = -ray
+    if n >= 3.0:
+        e = smallest_eigvec(C)
+        cand = wp.vec3(e[0], e[1], e[2])
+        den = wp.dot(cand, ray)
+        if e[3] > 0.0:
+            # A defined plane gives the normal; it gives the hit only when not edge-on
+            # (> ~5 deg from grazing) and when the hit stays within the points' spread (+ xi).
+            nrm = cand
+            if den > 0.0:
+                nrm = -cand
+            if wp.abs(den) > 0.087:
+                s_plane = s0 + wp.dot(cand, c) / den
+                reach = xi + 2.0 * wp.sqrt(wp.max(C[0, 0] + C[1, 1] + C[2, 2], 0.0))
+                if wp.length(ray * (s_plane - s0) - c) <= reach:
+                    s_hit = s_plane
+    P = ray * s_hit
+    sw = float(0.0)
+    sv = float(0.0)
+    best = float(1.0e30)
+    best_idx = int(-1)
+    for dy in range(-radius, radius + 1):
+        yy = y + dy
+        if yy >= 0 and yy < h:
+            for dx in range(-radius, radius + 1):
+                xx = x + dx
+                if xx >= 0 and xx < w:
+                    pv = pixel_points[yy, xx]
+                    if pv[2] > 0.0 and pv[2] - dmin <= xi:
+                        dist = wp.length(wp.vec3(pv[0], pv[1], pv[2]) - P)
+                        wgt = (xi + dmin - pv[2]) / wp.exp(dist)
+                        sw += wgt
+                        sv += wgt * pv[3]
+                        if dist < best:
+                            best = dist
+                            best_idx = pixel_index[yy, xx]
+    value = float(0.0)
+    if mode == SHADE_VALUES:
+        if sw > 0.0:
+            value = sv / sw
+    elif mode == SHADE_HEADLIGHT:
+        value = wp.abs(wp.dot(nrm, ray))
+    elif mode == SHADE_SKY:
+        value = wp.abs(wp.dot(nrm, up_cam))
+    else:
+        value = wp.min(1.0, depth_ref / wp.max(P[2], 1.0e-6))
+    gray[y, x] = value
+    depth[y, x] = P[2]
+    xyz_local[y, x] = wp.transpose(R) * (P - t)
+    normal_cam[y, x] = nrm
+    source[y, x] = best_idx
+    count[y, x] = int(n)
+
+
+@wp.kernel
+def direct_render(
+    pixel_points: wp.array2d(dtype=wp.vec4),
+    pixel_index: wp.array2d(dtype=wp.int32),
+    R: wp.mat33,
+    t: wp.vec3,
+    gray: wp.array2d(dtype=float),
+    depth: wp.array2d(dtype=float),
+    xyz_local: wp.array2d(dtype=wp.vec3),
+    source: wp.array2d(dtype=wp.int32),
+):
+    """Plain z-buffer projection: each pixel shows its own nearest point, nothing else."""
+    y, x = wp.tid()
+    pv = pixel_points[y, x]
+    P = wp.vec3(pv[0], pv[1], pv[2])
+    gray[y, x] = pv[3]
+    depth[y, x] = pv[2]
+    xyz_local[y, x] = wp.transpose(R) * (P - t)
+    source[y, x] = pixel_index[y, x]
+

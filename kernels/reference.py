@@ -1,0 +1,144 @@
+"""NumPy reference of roadreg.kernels (camera, zbuffer, neighbor): the twins the kernel tests compare against.
+
+Written for clarity, vectorised over points or pixels, float64 throughout; the
+plane fit uses numpy.linalg.eigh rather than the kernels' closed form.
+`cam` is the dict of CameraParams fields that roadreg.render.params builds.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+EMPTY_KEY = np.uint64(0xFFFFFFFFFFFFFFFF)
+DEPTH_UNITS_PER_M = 10000.0
+NO_DEPTH = 1.0e30
+SHADE_VALUES, SHADE_HEADLIGHT, SHADE_SKY, SHADE_DEPTH = 0, 1, 2, 3
+
+
+def distort_normalised(x: np.ndarray, y: np.ndarray, cam: dict) -> tuple[np.ndarray, np.ndarray]:
+    k = np.concatenate([cam["k_a"], cam["k_b"], cam["k_c"]])
+    if cam["model"] == 1:
+        r = np.hypot(x, y)
+        theta = np.arctan(r)
+        theta_d = theta * (1 + k[0] * theta**2 + k[1] * theta**4 + k[2] * theta**6 + k[3] * theta**8)
+        s = np.where(r < 1e-8, 1.0, theta_d / np.maximum(r, 1e-300))
+        return x * s, y * s
+    k1, k2, p1, p2, k3, k4, k5, k6, s1, s2, s3, s4 = k
+    r2 = x * x + y * y
+    radial = (1 + k1 * r2 + k2 * r2**2 + k3 * r2**3) / (1 + k4 * r2 + k5 * r2**2 + k6 * r2**3)
+    xd = x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x) + s1 * r2 + s2 * r2**2
+    yd = y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y + s3 * r2 + s4 * r2**2
+    v = np.stack([xd, yd, np.ones_like(xd)], -1) @ np.asarray(cam["tilt"]).T
+    return v[..., 0] / v[..., 2], v[..., 1] / v[..., 2]
+
+
+def project_points(points: np.ndarray, R: np.ndarray, t: np.ndarray, cam: dict) -> tuple[np.ndarray, np.ndarray]:
+    """uv (N, 2) and ok (N,) for local points with X_cam = R p + t."""
+    p = np.asarray(points, np.float64) @ np.asarray(R, np.float64).T + t
+    z = p[:, 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x, y = p[:, 0] / z, p[:, 1] / z
+    ok = (z > cam["near"]) & (x * x + y * y <= cam["r2_max"])
+    xd, yd = distort_normalised(np.where(ok, x, 0), np.where(ok, y, 0), cam)
+    uv = np.stack([cam["fx"] * xd + cam["skew"] * yd + cam["cx"], cam["fy"] * yd + cam["cy"]], -1)
+    return uv, ok
+
+
+def zbuffer(points: np.ndarray, R: np.ndarray, t: np.ndarray, cam: dict, far: float) -> np.ndarray:
+    """(H, W) uint64 keys: depth in 0.1 mm above the index, EMPTY_KEY where no point lands."""
+    p = np.asarray(points, np.float64) @ np.asarray(R, np.float64).T + t
+    uv, ok = project_points(points, R, t, cam)
+    ok &= p[:, 2] < far
+    px = np.floor(uv[:, 0] + 0.5).astype(np.int64)
+    py = np.floor(uv[:, 1] + 0.5).astype(np.int64)
+    ok &= (px >= 0) & (py >= 0) & (px < cam["width"]) & (py < cam["height"])
+    idx = np.flatnonzero(ok)
+    # float32 depth, as the kernel computes it, then truncated to 0.1 mm units
+    zq = (p[idx, 2].astype(np.float32) * np.float32(DEPTH_UNITS_PER_M)).astype(np.uint64)
+    keys = (zq << np.uint64(32)) | idx.astype(np.uint64)
+    flat = np.full(cam["width"] * cam["height"], EMPTY_KEY, dtype=np.uint64)
+    np.minimum.at(flat, py[idx] * cam["width"] + px[idx], keys)
+    return flat.reshape(cam["height"], cam["width"])
+
+
+def resolve(keys: np.ndarray, points: np.ndarray, values: np.ndarray, R: np.ndarray, t: np.ndarray):
+    """pixel_points (H, W, 4) camera-frame x, y, z, value (z = 0 when empty) and index (H, W) (-1 when empty)."""
+    empty = keys == EMPTY_KEY
+    index = np.where(empty, -1, (keys & np.uint64(0xFFFFFFFF)).astype(np.int64))
+    p = np.asarray(points, np.float64)[np.maximum(index, 0)] @ np.asarray(R, np.float64).T + t
+    out = np.concatenate([p, np.asarray(values, np.float64)[np.maximum(index, 0)][..., None]], -1)
+    out[empty] = 0.0
+    return out, index
+
+
+def window_min(pixel_points: np.ndarray, radius: int) -> np.ndarray:
+    z = np.where(pixel_points[..., 2] > 0, pixel_points[..., 2], NO_DEPTH)
+    h, w = z.shape
+    padded = np.pad(z, radius, constant_values=NO_DEPTH)
+    out = np.full_like(z, NO_DEPTH)
+    for dy in range(2 * radius + 1):
+        for dx in range(2 * radius + 1):
+            out = np.minimum(out, padded[dy:dy + h, dx:dx + w])
+    return out
+
+
+def _window(arr: np.ndarray, radius: int, fill) -> list[np.ndarray]:
+    h, w = arr.shape[:2]
+    pad = [(radius, radius), (radius, radius)] + [(0, 0)] * (arr.ndim - 2)
+    padded = np.pad(arr, pad, constant_values=fill)
+    return [padded[dy:dy + h, dx:dx + w] for dy in range(2 * radius + 1) for dx in range(2 * radius + 1)]
+
+
+def neighbor_render(pixel_points, pixel_index, depth_min, rays, R, t, up_cam, radius, xi, mode, depth_ref) -> dict:
+    """Outputs of roadreg.kernels.neighbor.neighbor_render, float64."""
+    rays = np.asarray(rays, np.float64)
+    has = depth_min < NO_DEPTH
+    dmin = np.where(has, depth_min, 1.0)
+    pts = _window(pixel_points.astype(np.float64), radius, 0.0)
+    idxs = _window(pixel_index, radius, -1)
+    fg = [(p[..., 2] > 0) & (p[..., 2] - dmin <= xi) for p in pts]
+    n = np.sum(fg, axis=0).astype(np.float64)
+    nn = np.maximum(n, 1)
+    c = sum(np.where(f[..., None], p[..., :3], 0) for p, f in zip(pts, fg)) / nn[..., None]
+    C = sum(np.where(f[..., None, None], np.einsum("...i,...j->...ij", p[..., :3] - c, p[..., :3] - c), 0)
+            for p, f in zip(pts, fg)) / nn[..., None, None]
+    evals, evecs = np.linalg.eigh(C)
+    normal = evecs[..., :, 0]
+    planar = (evals[..., 1] - evals[..., 0] > 0.05 * (evals[..., 2] - evals[..., 0])) & (evals[..., 2] > 0)
+    den = np.einsum("...i,...i->...", normal, rays)
+    s_centroid = np.einsum("...i,...i->...", c, rays)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s_plane = np.einsum("...i,...i->...", normal, c) / den
+    reach = xi + 2 * np.sqrt(np.maximum(np.trace(C, axis1=-2, axis2=-1), 0))
+    off_centroid = np.linalg.norm(rays * s_plane[..., None] - c, axis=-1)
+    use_plane = (n >= 3) & planar & (np.abs(den) > 0.087) & (off_centroid <= reach)
+    s_hit = np.where(use_plane, s_plane, s_centroid)
+    P = rays * s_hit[..., None]
+    planar &= n >= 3
+    nrm = np.where(planar[..., None], normal * np.where(den > 0, -1.0, 1.0)[..., None], -rays)
+    sw = np.zeros_like(n)
+    sv = np.zeros_like(n)
+    best = np.full_like(n, np.inf)
+    best_idx = np.full(n.shape, -1, np.int64)
+    for p, f, ix in zip(pts, fg, idxs):
+        dist = np.linalg.norm(p[..., :3] - P, axis=-1)
+        wgt = np.where(f, (xi + dmin - p[..., 2]) / np.exp(dist), 0.0)
+        sw += wgt
+        sv += wgt * p[..., 3]
+        closer = f & (dist < best)
+        best = np.where(closer, dist, best)
+        best_idx = np.where(closer, ix, best_idx)
+    if mode == SHADE_VALUES:
+        value = np.where(sw > 0, sv / np.where(sw > 0, sw, 1), 0)
+    elif mode == SHADE_HEADLIGHT:
+        value = np.abs(np.einsum("...i,...i->...", nrm, rays))
+    elif mode == SHADE_SKY:
+        value = np.abs(nrm @ np.asarray(up_cam, np.float64))
+    else:
+        value = np.minimum(1.0, depth_ref / np.maximum(P[..., 2], 1e-6))
+    xyz_local = (P - t) @ np.asarray(R, np.float64)
+    return {
+        "gray": np.where(has, value, 0.0), "depth": np.where(has, P[..., 2], 0.0),
+        "xyz_local": np.where(has[..., None], xyz_local, 0.0), "normal_cam": np.where(has[..., None], nrm, 0.0),
+        "source": np.where(has, best_idx, -1), "count": np.where(has, n, 0).astype(np.int64),
+        "use_plane": use_plane & has,
+    }

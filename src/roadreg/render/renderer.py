@@ -1,0 +1,246 @@
+"""Neighbor rendering of a point cloud from a camera pose, with the 3D point behind every pixel.
+
+`Renderer(cloud)` uploads the cloud once; `render(camera, pose)` runs the Warp
+kernels of roadreg.kernels (z-buffer, window minimum, neighbor shading) and
+returns host maps; `render_many` re-renders many poses without re-uploading.
+"""
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass, replace
+from typing import Iterable, Iterator
+
+import numpy as np
+
+from roadreg.camera import Camera
+from roadreg.cloud import PointCloud
+from roadreg.device import init_warp, resolve_device
+from roadreg.errors import InputError
+from roadreg.pose import Pose
+from roadreg.render.params import camera_params, to_warp_struct
+from roadreg.render.values import point_values, resolve_appearance
+
+log = logging.getLogger(__name__)
+
+SHADE_MODES = {"rgb": 0, "intensity": 0, "headlight": 1, "sky": 2, "depth": 3}
+RENDER_MODES = ("neighbor", "direct")
+
+
+@dataclass(frozen=True)
+class RenderOptions:
+    mode: str = "neighbor"  # "neighbor" (the seed method) or "direct" (plain z-buffer projection)
+    radius: int | None = None  # neighbour window half-size r in px; None adapts it per pixel to the local density
+    xi: float = 0.3  # foreground threshold (m): keep window points within xi of the nearest depth
+    appearance: str = "auto"  # rgb | intensity | headlight | sky | depth; auto: rgb, else intensity, else headlight
+    scale: float = 1.0  # render at this fraction of the camera's resolution (sparse sweeps match better at ~0.25)
+    near: float = 0.1  # ignore points closer than this (m)
+    far: float = 2000.0  # ignore points farther than this (m)
+    min_radius: int = 1  # the adaptive radius is at least this
+    max_radius: int = 4  # and at most this (also the window that measures the local density)
+    target_neighbours: float = 4.0  # the adaptive radius aims at this many front-layer points per window
+    depth_ref: float = 5.0  # depth shading: gray = min(1, depth_ref / depth)
+    up_world: tuple[float, float, float] = (0.0, 0.0, 1.0)  # light direction of the "sky" shading
+
+    def __post_init__(self) -> None:
+        if self.mode not in RENDER_MODES:
+            raise InputError(f"unknown render mode {self.mode!r}; expected one of {', '.join(RENDER_MODES)}")
+        if self.radius is not None and not 0 <= int(self.radius) <= 32:
+            raise InputError(f"neighbour radius must be 0..32 px, got {self.radius}")
+        if not self.xi > 0:
+            raise InputError(f"foreground threshold xi must be positive, got {self.xi}")
+        if not 0 < self.scale <= 4:
+            raise InputError(f"render scale must be in (0, 4], got {self.scale}")
+
+
+@dataclass
+class RenderResult:
+    """Maps of one view; empty pixels are NaN (float maps), -1 (index) and False (valid).
+
+    camera: the camera rendered (scaled when options.scale != 1).
+    gray: (H, W) float32 in [0, 1]; depth: (H, W) float32 camera z (m);
+    xyz_world: (H, W, 3) float64 world point seen through each pixel;
+    normal_cam: (H, W, 3) float32 surface normal in the camera frame, facing the camera;
+    source_index: (H, W) int64 index of the cloud point nearest to the pixel's 3D point;
+    valid: (H, W) bool; radius: the neighbour radius used (-1: adaptive per pixel; 0: direct).
+    """
+
+    camera: Camera
+    pose: Pose
+    gray: np.ndarray
+    depth: np.ndarray
+    xyz_world: np.ndarray
+    normal_cam: np.ndarray
+    source_index: np.ndarray
+    valid: np.ndarray
+    radius: int
+
+    def as_npz_dict(self) -> dict[str, np.ndarray]:
+        """The arrays `roadreg render --xyz-out` writes."""
+        return {"xyz": self.xyz_world, "depth": self.depth, "valid": self.valid, "gray": self.gray,
+                "normal": self.normal_cam, "index": self.source_index}
+
+    def gray_uint8(self) -> np.ndarray:
+        return np.round(np.nan_to_num(self.gray, nan=0.0) * 255.0).clip(0, 255).astype(np.uint8)
+
+
+class _Buffers:
+    """Device images for one render size, reused across renders."""
+
+    def __init__(self, wp, width: int, height: int, device: str):
+        shape = (height, width)
+        self.keys = wp.empty(shape, dtype=wp.uint64, device=device)
+        self.pixel_points = wp.empty(shape, dtype=wp.vec4, device=device)
+        self.pixel_index = wp.empty(shape, dtype=wp.int32, device=device)
+        self.rows = wp.empty(shape, dtype=float, device=device)
+        self.depth_min = wp.empty(shape, dtype=float, device=device)
+        self.gray = wp.empty(shape, dtype=float, device=device)
+        self.depth = wp.empty(shape, dtype=float, device=device)
+        self.xyz_local = wp.empty(shape, dtype=wp.vec3, device=device)
+        self.normal = wp.empty(shape, dtype=wp.vec3, device=device)
+        self.source = wp.empty(shape, dtype=wp.int32, device=device)
+        self.count = wp.empty(shape, dtype=wp.int32, device=device)
+        self.occupancy = wp.empty(shape, dtype=wp.int32, device=device)
+        self.radius = wp.empty(shape, dtype=wp.int32, device=device)
+
+
+class Renderer:
+    """Renders one cloud from many cameras and poses on one Warp device."""
+
+    def __init__(self, cloud: PointCloud, device: str | None = "auto", options: RenderOptions = RenderOptions()):
+        if len(cloud) == 0:
+            raise InputError("cannot render an empty cloud", cloud.source or None)
+        self.wp = init_warp()
+        self.device = resolve_device(device)
+        self.cloud = cloud
+        self.options = options
+        self.points = self.wp.array(cloud.xyz_local, dtype=self.wp.vec3, device=self.device)
+        self._values: dict[str, object] = {}
+        self._rays: dict[tuple, tuple] = {}
+        self._buffers: dict[tuple[int, int], _Buffers] = {}
+
+    # ------------------------------------------------------------------ cache
+    def _values_for(self, appearance: str):
+        if appearance not in self._values:
+            self._values[appearance] = self.wp.array(point_values(self.cloud, appearance), dtype=float, device=self.device)
+        return self._values[appearance]
+
+    def _camera_arrays(self, camera: Camera, near: float):
+        key = (camera.size, camera.K.tobytes(), camera.dist.tobytes(), camera.model, near)
+        if key not in self._rays:
+            params = camera_params(camera, near)
+            rays = self.wp.array(camera.ray_map(), dtype=self.wp.vec3, device=self.device)
+            self._rays[key] = (to_warp_struct(params), rays)
+        return self._rays[key]
+
+    def _buffers_for(self, camera: Camera) -> _Buffers:
+        if camera.size not in self._buffers:
+            self._buffers[camera.size] = _Buffers(self.wp, camera.width, camera.height, self.device)
+        return self._buffers[camera.size]
+
+    # ---------------------------------------------------------------- kernels
+    def _local_pose(self, pose: Pose) -> tuple:
+        R = pose.R
+        t_local = R @ self.cloud.origin + pose.t  # X_cam = R (origin + x_local) + t
+        wp = self.wp
+        return wp.mat33(*R.astype(np.float32).reshape(-1)), wp.vec3(*t_local.astype(np.float32))
+
+    def _window_min(self, buf: _Buffers, radius: int) -> None:
+        wp = self.wp
+        from roadreg.kernels.neighbor import window_min_cols, window_min_rows
+
+        shape = buf.keys.shape
+        wp.launch(kernel=window_min_rows, dim=shape, inputs=[buf.pixel_points, radius], outputs=[buf.rows], device=self.device)
+        wp.launch(kernel=window_min_cols, dim=shape, inputs=[buf.rows, radius], outputs=[buf.depth_min], device=self.device)
+
+    def _adaptive_radius(self, buf: _Buffers, opts: RenderOptions) -> None:
+        """Per-pixel radius map from the local density of the nearest surface in the z-buffer."""
+        from roadreg.kernels.neighbor import adaptive_radius, front_rows
+
+        shape = buf.keys.shape
+        self._window_min(buf, int(opts.max_radius))
+        self.wp.launch(kernel=front_rows, dim=shape,
+                       inputs=[buf.pixel_points, buf.depth_min, float(opts.xi), int(opts.max_radius)],
+                       outputs=[buf.occupancy], device=self.device)
+        self.wp.launch(kernel=adaptive_radius, dim=shape,
+                       inputs=[buf.occupancy, int(opts.max_radius), float(opts.target_neighbours), int(opts.min_radius)],
+                       outputs=[buf.radius], device=self.device)
+
+    def render_device(self, camera: Camera, pose: Pose, options: RenderOptions | None = None):
+        """Launch the kernels; results stay in device buffers. Returns (buffers, rendered camera, radius)."""
+        from roadreg.kernels.neighbor import direct_render, neighbor_render
+        from roadreg.kernels.zbuffer import resolve_zbuffer, zbuffer_points
+
+        wp = self.wp
+        opts = options or self.options
+        cam = camera if opts.scale == 1.0 else camera.scaled(opts.scale)
+        appearance = resolve_appearance(self.cloud, opts.appearance)
+        if opts.mode == "direct" and appearance in ("headlight", "sky"):
+            appearance = "depth"  # direct projection has no surface normals to shade
+        params, rays = self._camera_arrays(cam, opts.near)
+        buf = self._buffers_for(cam)
+        values = self._values_for(appearance if appearance in ("rgb", "intensity") else "none")
+        R, t = self._local_pose(pose)
+        shape = (cam.height, cam.width)
+        buf.keys.fill_(wp.uint64(0xFFFFFFFFFFFFFFFF))
+        wp.launch(kernel=zbuffer_points, dim=len(self.cloud), inputs=[self.points, R, t, params, float(opts.far)],
+                  outputs=[buf.keys], device=self.device)
+        wp.launch(kernel=resolve_zbuffer, dim=shape, inputs=[buf.keys, self.points, values, R, t],
+                  outputs=[buf.pixel_points, buf.pixel_index], device=self.device)
+        if opts.mode == "direct":
+            wp.launch(kernel=direct_render, dim=shape, inputs=[buf.pixel_points, buf.pixel_index, R, t],
+                      outputs=[buf.gray, buf.depth, buf.xyz_local, buf.source], device=self.device)
+            if appearance == "depth":
+                self._depth_shade_direct(buf, opts.depth_ref)
+            return buf, cam, 0
+        if opts.radius is None:
+            self._adaptive_radius(buf, opts)
+            radius = -1
+        else:
+            radius = int(opts.radius)
+            self._window_min(buf, radius)
+        up_cam = pose.R @ np.asarray(opts.up_world, dtype=np.float64)
+        wp.launch(
+            kernel=neighbor_render, dim=shape,
+            inputs=[buf.pixel_points, buf.pixel_index, buf.depth_min, buf.radius, rays, R, t,
+                    wp.vec3(*up_cam.astype(np.float32)),
+                    radius, int(opts.max_radius), float(opts.xi), SHADE_MODES[appearance], float(opts.depth_ref)],
+            outputs=[buf.gray, buf.depth, buf.xyz_local, buf.normal, buf.source, buf.count], device=self.device,
+        )
+        return buf, cam, radius
+
+    def _depth_shade_direct(self, buf: _Buffers, depth_ref: float) -> None:
+        depth = buf.depth.numpy()
+        gray = np.where(depth > 0, np.minimum(1.0, depth_ref / np.maximum(depth, 1e-6)), 0.0).astype(np.float32)
+        buf.gray.assign(gray)
+
+    # ------------------------------------------------------------------- API
+    def render(self, camera: Camera, pose: Pose, options: RenderOptions | None = None) -> RenderResult:
+        """Render one view; maps on the host (world xyz in float64)."""
+        opts = options or self.options
+        buf, cam, radius = self.render_device(camera, pose, opts)
+        depth = buf.depth.numpy()
+        if opts.mode == "direct":
+            valid = buf.pixel_index.numpy() >= 0
+            normal = np.full(depth.shape + (3,), np.nan, dtype=np.float32)
+        else:
+            valid = buf.count.numpy() > 0
+            normal = buf.normal.numpy().astype(np.float32)
+            normal[~valid] = np.nan
+        xyz = buf.xyz_local.numpy().astype(np.float64) + self.cloud.origin
+        xyz[~valid] = np.nan
+        gray = buf.gray.numpy().astype(np.float32)
+        gray[~valid] = 0.0
+        source = buf.source.numpy().astype(np.int64)
+        source[~valid] = -1
+        return RenderResult(cam, pose, np.clip(gray, 0.0, 1.0), np.where(valid, depth, np.nan).astype(np.float32),
+                            xyz, normal, source, valid, radius)
+
+    def render_many(self, camera: Camera, poses: Iterable[Pose], options: RenderOptions | None = None) -> Iterator[RenderResult]:
+        """Render each pose in turn, reusing the uploaded cloud, rays and buffers."""
+        for pose in poses:
+            yield self.render(camera, pose, options)
+
+    def with_options(self, **changes) -> RenderOptions:
+        """This renderer's options with some fields changed."""
+        return replace(self.options, **changes)

@@ -1,0 +1,29 @@
+"""Image similarity between a rendered view and a photo, robust to the modality gap."""
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+
+def _gradients(image: np.ndarray, blur_px: float) -> tuple[np.ndarray, np.ndarray]:
+    g = cv2.GaussianBlur(np.asarray(image, dtype=np.float32), (0, 0), blur_px)
+    return cv2.Sobel(g, cv2.CV_32F, 1, 0), cv2.Sobel(g, cv2.CV_32F, 0, 1)
+
+
+def gradient_correlation(render: np.ndarray, photo: np.ndarray, valid: np.ndarray, blur_px: float = 1.0) -> float:
+    """sum |g_r . g_p| / sqrt(sum |g_r|^2 sum |g_p|^2) over valid pixels (eroded by 2 px).
+
+    Absolute dot products ignore contrast polarity, which differs between LiDAR
+    shading and photos; the value is in [0, 1] and peaks where edges align.
+    render, photo: (H, W) float gray; valid: (H, W) bool mask of rendered pixels.
+    """
+    if render.shape != photo.shape or valid.shape != render.shape:
+        raise ValueError(f"shapes differ: render {render.shape}, photo {photo.shape}, valid {valid.shape}")
+    rx, ry = _gradients(render, blur_px)
+    px, py = _gradients(photo, blur_px)
+    mask = cv2.erode(valid.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0
+    if not mask.any():
+        return 0.0
+    num = float(np.abs(rx * px + ry * py)[mask].sum())
+    den = float(np.sqrt((rx * rx + ry * ry)[mask].sum() * (px * px + py * py)[mask].sum()))
+    return num / den if den > 0 else 0.0

@@ -1,0 +1,174 @@
+"""Neighbor rendering on scenes with exact answers: holes, bleeding, distortion, determinism, real photos."""
+import cv2
+import numpy as np
+import pytest
+
+from conftest import realdata_cases, warp_devices
+from roadreg.camera import Camera
+from roadreg.cloud import PointCloud
+from roadreg.errors import InputError
+from roadreg.pose import Pose, so3_exp
+from roadreg.render import RenderOptions, Renderer
+from scenes import facing_pose, plane_cloud, small_camera
+
+ORIGIN = np.array([500000.0, 4000000.0, 100.0])
+
+
+def exact_plane_hits(camera: Camera, pose: Pose, plane_x: float) -> np.ndarray:
+    """World points where each pixel's ray meets the plane x = plane_x."""
+    rays_world = camera.ray_map().astype(np.float64) @ pose.R  # R^T ray, row-wise
+    s = (plane_x - pose.centre_world[0]) / rays_world[..., 0]
+    return pose.centre_world + rays_world * s[..., None]
+
+
+@pytest.mark.parametrize("device", warp_devices())
+def test_sparse_plane_is_filled_and_exact(device, rng):
+    cam = small_camera()  # 96 x 72, f = 80: a pixel covers 12.5 cm at 10 m
+    cloud = plane_cloud(rng, 10.0, 8.0, 0.3, cell=2.0)  # one point per ~6 pixels; 16 px checker cells
+    pose = facing_pose()
+    renderer = Renderer(cloud, device=device)
+    direct = renderer.render(cam, pose, RenderOptions(mode="direct"))
+    assert direct.valid.mean() < 0.25  # direct projection leaves most pixels empty
+    # Windows of ~9 points make every plane fit well posed (the default of 4 favours sharp, matchable views).
+    view = renderer.render(cam, pose, RenderOptions(xi=0.2, target_neighbours=9.0, max_radius=8))
+    assert view.valid.mean() > 0.98
+    err = np.linalg.norm(view.xyz_world - exact_plane_hits(cam, pose, ORIGIN[0] + 10.0), axis=-1)
+    assert np.nanmax(err[view.valid]) < 1e-3  # every pixel's 3D point within 1 mm of the exact hit
+    assert np.allclose(view.depth[view.valid], (view.xyz_world[view.valid] - pose.centre_world) @ pose.R[2], atol=1e-3)
+    assert np.allclose(view.normal_cam[view.valid], [0, 0, -1], atol=1e-3)  # facing the camera
+    # The checker texture survives: gray takes both checker values.
+    assert np.percentile(view.gray[view.valid], 10) < 0.3 and np.percentile(view.gray[view.valid], 90) > 0.7
+
+
+def two_walls(rng):
+    near = plane_cloud(rng, 4.0, 1.0, 0.12, origin=ORIGIN)  # sparse: ~1 point per 5 pixels at 4 m
+    far = plane_cloud(rng, 12.0, 12.0, 0.05, origin=ORIGIN)  # dense: several points per pixel at 12 m
+    xyz = np.concatenate([near.xyz_world, far.xyz_world])
+    return PointCloud.from_world(xyz, rgb=np.concatenate([near.rgb, far.rgb]))
+
+
+@pytest.mark.parametrize("device", warp_devices())
+def test_background_does_not_bleed_through(device, rng):
+    cam = small_camera()
+    pose = facing_pose()
+    renderer = Renderer(two_walls(rng), device=device)
+    # Pixels whose rays hit the near wall (|y|, |z| < 1 m at 4 m), 3 px inside its border.
+    hits = exact_plane_hits(cam, pose, ORIGIN[0] + 4.0) - ORIGIN
+    inside = (np.abs(hits[..., 1]) < 1.0 - 3 * 0.05) & (np.abs(hits[..., 2]) < 1.0 - 3 * 0.05)
+    assert inside.sum() > 600
+    direct = renderer.render(cam, pose, RenderOptions(mode="direct"))
+    bleed_direct = np.mean(direct.depth[inside] > 8.0)
+    view = renderer.render(cam, pose, RenderOptions(xi=0.3))
+    bleed = np.mean(~view.valid[inside] | (view.depth[inside] > 8.0))
+    assert bleed_direct > 0.5  # the far wall shows through most of the near one
+    assert bleed < 0.01, f"neighbor rendering lets {bleed:.1%} of the far wall through"
+
+
+@pytest.mark.parametrize("device", warp_devices())
+def test_distorted_render_matches_remapped_undistorted_render(device, rng):
+    K = np.array([[100.0, 0, 79.5], [0, 100.0, 59.5], [0, 0, 1]])
+    distorted = Camera(160, 120, K, [-0.25, 0.06, 0.001, -0.0005, 0.0])
+    plain = distorted.without_distortion()
+    # 1.5 m checker cells (25 px): the distorted view's windows cover up to ~25 % more or less of the
+    # plane than the plain view's, which only matters near checker edges.
+    cloud = plane_cloud(rng, 6.0, 8.0, 0.03, cell=1.5)
+    pose = facing_pose()
+    renderer = Renderer(cloud, device=device)
+    opts = RenderOptions(radius=2, xi=0.2)
+    view_d = renderer.render(distorted, pose, opts)
+    view_p = renderer.render(plain, pose, opts)
+    # For each distorted pixel, where its ray lands in the undistorted image.
+    uv, _ = plain.project(distorted.ray_map().reshape(-1, 3).astype(np.float64))
+    map_xy = uv.reshape(120, 160, 2).astype(np.float32)
+    remapped = cv2.remap(view_p.gray, map_xy[..., 0], map_xy[..., 1], cv2.INTER_LINEAR)
+    inside = (map_xy[..., 0] > 2) & (map_xy[..., 0] < 157) & (map_xy[..., 1] > 2) & (map_xy[..., 1] < 117) & view_d.valid
+    diff = np.abs(remapped - view_d.gray)[inside]
+    # Checker edges resampled by bilinear remap differ by up to a pixel; the bulk agrees closely.
+    assert np.median(diff) < 0.02 and np.mean(diff) < 0.06
+    assert np.corrcoef(remapped[inside], view_d.gray[inside])[0, 1] > 0.9
+    # The 3D points agree exactly: both are ray-plane hits of the same plane.
+    err = np.linalg.norm(view_d.xyz_world - exact_plane_hits(distorted, pose, ORIGIN[0] + 6.0), axis=-1)
+    assert np.nanmax(err[view_d.valid]) < 1e-3
+
+
+def test_render_is_deterministic_and_render_many_matches(rng):
+    cam = small_camera()
+    renderer = Renderer(two_walls(rng), device="cpu")
+    poses = [Pose.from_heading(ORIGIN, yaw, 2.0) for yaw in (-3.0, 0.0, 3.0)]
+    a = renderer.render(cam, poses[1])
+    b = renderer.render(cam, poses[1])
+    for key, value in a.as_npz_dict().items():
+        assert np.array_equal(value, b.as_npz_dict()[key], equal_nan=True), key
+    many = list(renderer.render_many(cam, poses))
+    assert np.array_equal(many[1].gray, a.gray)
+    assert not np.array_equal(many[0].gray, many[2].gray)
+
+
+def test_reduced_scale_and_options(rng):
+    cam = small_camera()
+    renderer = Renderer(plane_cloud(rng, 10.0, 8.0, 0.3), device="cpu")
+    quarter = renderer.render(cam, facing_pose(), RenderOptions(scale=0.5))
+    assert quarter.gray.shape == (36, 48) and quarter.camera.size == (48, 36)
+    assert quarter.valid.mean() > 0.98
+    with pytest.raises(InputError, match="unknown render mode"):
+        RenderOptions(mode="splat")
+    with pytest.raises(InputError, match="has no intensity"):
+        renderer.render(cam, facing_pose(), RenderOptions(appearance="intensity"))
+
+
+def test_cpu_and_cuda_agree(rng):
+    devices = warp_devices()
+    if len(devices) < 2:
+        pytest.skip("no CUDA device")
+    cloud = two_walls(rng)
+    cam = small_camera([-0.1, 0.01, 0.0, 0.0, 0.0])
+    pose = Pose.from_heading(ORIGIN, 1.0, 2.0)
+    a = Renderer(cloud, device="cpu").render(cam, pose)
+    b = Renderer(cloud, device="cuda").render(cam, pose)
+    assert np.array_equal(a.valid, b.valid)
+    assert np.mean(np.abs(a.depth - b.depth)[a.valid] < 1e-4) > 0.995  # FMA contraction differs at 1e-6 m
+    assert np.mean(np.abs(a.gray - b.gray)[a.valid] < 1e-3) > 0.995
+
+
+DENSE_AND_PJLAB = [c for c in realdata_cases() if c["source"] in ("hku-mlcc", "pjlab-sensorscalib")]
+
+
+@pytest.fixture(scope="module")
+def real_renderers(realdata):
+    from roadreg.io import read_cloud
+
+    cache = {}
+
+    def get(rel):
+        if rel not in cache:
+            cache[rel] = Renderer(read_cloud(realdata / rel), device="cpu")
+        return cache[rel]
+
+    return get
+
+
+@pytest.mark.parametrize("case", DENSE_AND_PJLAB, ids=[c["id"] for c in DENSE_AND_PJLAB])
+def test_real_view_lines_up_best_at_the_true_pose(realdata, real_renderers, case):
+    from roadreg.io import read_image
+    from roadreg.io.images import to_gray_float
+    from roadreg.similarity import gradient_correlation
+
+    renderer = real_renderers(case["cloud"])
+    cam = Camera(case["width"], case["height"], np.array(case["K"]), np.array(case["dist"]))
+    pose = Pose(np.array(case["T_cam_from_world"]))
+    photo = to_gray_float(read_image(realdata / case["image"]))
+    opts = RenderOptions(scale=0.5 if case["kind"] == "dense-map" else 0.25)
+
+    def score(p: Pose) -> float:
+        view = renderer.render(cam, p, opts)
+        small = cv2.resize(photo, view.camera.size, interpolation=cv2.INTER_AREA)
+        return gradient_correlation(view.gray, small, view.valid)
+
+    true = score(pose)
+    off = []
+    for axis in (0, 1):  # 1 deg about the camera's x (pitch) and y (yaw) axes, both signs
+        for sign in (1, -1):
+            v = np.zeros(3)
+            v[axis] = sign * np.radians(1.0)
+            off.append(score(Pose(np.block([[so3_exp(v), np.zeros((3, 1))], [np.zeros((1, 3)), 1]]) @ pose.T_cam_from_world)))
+    assert true > max(off), (true, off)
