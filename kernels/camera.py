@@ -27,6 +27,7 @@ class CameraParams:
     # distortion polynomial may fold points from outside the view back into the image
     r2_max: float
     near: float
+    distorted: int  # 0: skip the distortion model (all coefficients zero)
 
 
 @wp.func
@@ -67,7 +68,9 @@ def project_cam(p: wp.vec3, cam: CameraParams) -> wp.vec3:
     y = p[1] / p[2]
     if x * x + y * y > cam.r2_max:
         return wp.vec3(0.0, 0.0, 0.0)
-    d = distort_normalised(x, y, cam)
+    d = wp.vec2(x, y)
+    if cam.distorted != 0:
+        d = distort_normalised(x, y, cam)
     return wp.vec3(cam.fx * d[0] + cam.skew * d[1] + cam.cx, cam.fy * d[1] + cam.cy, 1.0)
 
 

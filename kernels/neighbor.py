@@ -131,18 +131,119 @@ def smallest_eigvec(C: wp.mat33) -> wp.vec4:
     return wp.vec4(n[0], n[1], n[2], flag)
 
 
-@wp.kernel
-def neighbor_render(
+@wp.struct
+class Window:
+    """Foreground statistics of one pixel's window: count, sum and outer-product sum of the
+    camera-frame points (relative to `ref`), the window's minimum depth."""
+
+    n: float
+    s: wp.vec3
+    S: wp.mat33
+    dmin: float
+    ref: wp.vec3
+
+
+@wp.struct
+class Hit:
+    """The pixel's 3D point (camera frame) and the surface normal facing the camera."""
+
+    P: wp.vec3
+    normal: wp.vec3
+
+
+@wp.func
+def window_min_depth(pixel_points: wp.array2d(dtype=wp.vec4), y: int, x: int, radius: int) -> float:
+    h = pixel_points.shape[0]
+    w = pixel_points.shape[1]
+    dmin = float(NO_DEPTH)
+    for dy in range(-radius, radius + 1):
+        yy = y + dy
+        if yy >= 0 and yy < h:
+            for dx in range(-radius, radius + 1):
+                xx = x + dx
+                if xx >= 0 and xx < w:
+                    z = pixel_points[yy, xx][2]
+                    if z > 0.0:
+                        dmin = wp.min(dmin, z)
+    return dmin
+
+
+@wp.func
+def window_moments(
+    pixel_points: wp.array2d(dtype=wp.vec4), y: int, x: int, radius: int, dmin: float, xi: float, ray: wp.vec3
+) -> Window:
+    """Moments of the foreground points (depth within xi of dmin), taken about a point near the
+    surface on the pixel's ray so that float32 sums stay well conditioned."""
+    h = pixel_points.shape[0]
+    w = pixel_points.shape[1]
+    win = Window()
+    win.dmin = dmin
+    win.ref = ray * (dmin / ray[2])
+    n = float(0.0)
+    s = wp.vec3(0.0)
+    S = wp.mat33(0.0)
+    for dy in range(-radius, radius + 1):
+        yy = y + dy
+        if yy >= 0 and yy < h:
+            for dx in range(-radius, radius + 1):
+                xx = x + dx
+                if xx >= 0 and xx < w:
+                    pv = pixel_points[yy, xx]
+                    if pv[2] > 0.0 and pv[2] - dmin <= xi:
+                        q = wp.vec3(pv[0], pv[1], pv[2]) - win.ref
+                        n += 1.0
+                        s += q
+                        S += wp.outer(q, q)
+    win.n = n
+    win.s = s
+    win.S = S
+    return win
+
+
+@wp.func
+def surface_hit(win: Window, ray: wp.vec3, xi: float) -> Hit:
+    """Fit a plane to the window (smallest eigenvector), intersect the ray with it.
+
+    A defined plane gives the normal; it gives the hit only when not edge-on (> ~5 deg
+    from grazing) and when the hit stays within the points' spread (+ xi). Otherwise the
+    hit is the ray's closest point to the centroid and, without a plane, the normal faces
+    the camera."""
+    c = win.s / win.n
+    C = win.S / win.n - wp.outer(c, c)
+    s0 = wp.length(win.ref)
+    s_hit = s0 + wp.dot(c, ray)
+    nrm = -ray
+    if win.n >= 3.0:
+        e = smallest_eigvec(C)
+        cand = wp.vec3(e[0], e[1], e[2])
+        den = wp.dot(cand, ray)
+        if e[3] > 0.0:
+            nrm = cand
+            if den > 0.0:
+                nrm = -cand
+            if wp.abs(den) > 0.087:
+                s_plane = s0 + wp.dot(cand, c) / den
+                reach = xi + 2.0 * wp.sqrt(wp.max(C[0, 0] + C[1, 1] + C[2, 2], 0.0))
+                if wp.length(ray * (s_plane - s0) - c) <= reach:
+                    s_hit = s_plane
+    hit = Hit()
+    hit.P = ray * s_hit
+    hit.normal = nrm
+    return hit
+
+
+@wp.func
+def shade_and_store(
     pixel_points: wp.array2d(dtype=wp.vec4),
     pixel_index: wp.array2d(dtype=wp.int32),
-    depth_min: wp.array2d(dtype=float),
-    radius_map: wp.array2d(dtype=wp.int32),
-    rays: wp.array2d(dtype=wp.vec3),
+    y: int,
+    x: int,
+    radius: int,
+    win: Window,
+    ray: wp.vec3,
     R: wp.mat33,
     t: wp.vec3,
     up_cam: wp.vec3,
-    fixed_radius: int,
-    max_radius: int,
     xi: float,
     mode: int,
     depth_ref: float,
@@ -153,60 +254,8 @@ def neighbor_render(
     source: wp.array2d(dtype=wp.int32),
     count: wp.array2d(dtype=wp.int32),
 ):
-    """fixed_radius >= 0: that radius everywhere, with depth_min precomputed (separable passes);
-    fixed_radius < 0: each pixel's radius from radius_map, grown by one while fewer than 3 foreground
-    points are found (up to max_radius); the radius used is written back to radius_map."""
-    y, x = wp.tid()
-    h = pixel_points.shape[0]
-    w = pixel_points.shape[1]
-    radius = fixed_radius
-    if fixed_radius < 0:
-        radius = radius_map[y, x]
-    dmin = float(NO_DEPTH)
-    n = float(0.0)
-    s = wp.vec3(0.0)
-    S = wp.mat33(0.0)
-    ray = rays[y, x]
-    s0 = float(0.0)
-    ref = wp.vec3(0.0)
-    while True:
-        if fixed_radius >= 0:
-            dmin = depth_min[y, x]
-        else:
-            dmin = float(NO_DEPTH)
-            for dy in range(-radius, radius + 1):
-                yy = y + dy
-                if yy >= 0 and yy < h:
-                    for dx in range(-radius, radius + 1):
-                        xx = x + dx
-                        if xx >= 0 and xx < w:
-                            z = pixel_points[yy, xx][2]
-                            if z > 0.0:
-                                dmin = wp.min(dmin, z)
-        n = float(0.0)
-        s = wp.vec3(0.0)
-        S = wp.mat33(0.0)
-        if dmin < NO_DEPTH:
-            s0 = dmin / ray[2]
-            ref = ray * s0  # a point near the surface; moments about it keep float32 well conditioned
-            for dy in range(-radius, radius + 1):
-                yy = y + dy
-                if yy >= 0 and yy < h:
-                    for dx in range(-radius, radius + 1):
-                        xx = x + dx
-                        if xx >= 0 and xx < w:
-                            pv = pixel_points[yy, xx]
-                            if pv[2] > 0.0 and pv[2] - dmin <= xi:
-                                q = wp.vec3(pv[0], pv[1], pv[2]) - ref
-                                n += 1.0
-                                s += q
-                                S += wp.outer(q, q)
-        if fixed_radius >= 0 or n >= 3.0 or radius >= max_radius:
-            break
-        radius += 1
-    if fixed_radius < 0:
-        radius_map[y, x] = radius
-    if dmin >= NO_DEPTH:
+    """Plane hit, inverse-distance shading W_j = (xi + d_min - d_j) / exp(D_j), and the pixel's outputs."""
+    if win.dmin >= NO_DEPTH:
         gray[y, x] = 0.0
         depth[y, x] = 0.0
         xyz_local[y, x] = wp.vec3(0.0, 0.0, 0.0)
@@ -214,27 +263,9 @@ def neighbor_render(
         source[y, x] = -1
         count[y, x] = 0
         return
-    c = s / n
-    C = S / n - wp.outer(c, c)
-    s_centroid = s0 + wp.dot(c, ray)  # closest point of the ray to the centroid: the fallback
-    s_hit = s_centroid
-    nrm = -ray
-    if n >= 3.0:
-        e = smallest_eigvec(C)
-        cand = wp.vec3(e[0], e[1], e[2])
-        den = wp.dot(cand, ray)
-        if e[3] > 0.0:
-            # A defined plane gives the normal; it gives the hit only when not edge-on
-            # (> ~5 deg from grazing) and when the hit stays within the points' spread (+ xi).
-            nrm = cand
-            if den > 0.0:
-                nrm = -cand
-            if wp.abs(den) > 0.087:
-                s_plane = s0 + wp.dot(cand, c) / den
-                reach = xi + 2.0 * wp.sqrt(wp.max(C[0, 0] + C[1, 1] + C[2, 2], 0.0))
-                if wp.length(ray * (s_plane - s0) - c) <= reach:
-                    s_hit = s_plane
-    P = ray * s_hit
+    hit = surface_hit(win, ray, xi)
+    h = pixel_points.shape[0]
+    w = pixel_points.shape[1]
     sw = float(0.0)
     sv = float(0.0)
     best = float(1.0e30)
@@ -246,9 +277,9 @@ def neighbor_render(
                 xx = x + dx
                 if xx >= 0 and xx < w:
                     pv = pixel_points[yy, xx]
-                    if pv[2] > 0.0 and pv[2] - dmin <= xi:
-                        dist = wp.length(wp.vec3(pv[0], pv[1], pv[2]) - P)
-                        wgt = (xi + dmin - pv[2]) / wp.exp(dist)
+                    if pv[2] > 0.0 and pv[2] - win.dmin <= xi:
+                        dist = wp.length(wp.vec3(pv[0], pv[1], pv[2]) - hit.P)
+                        wgt = (xi + win.dmin - pv[2]) / wp.exp(dist)
                         sw += wgt
                         sv += wgt * pv[3]
                         if dist < best:
@@ -259,17 +290,87 @@ def neighbor_render(
         if sw > 0.0:
             value = sv / sw
     elif mode == SHADE_HEADLIGHT:
-        value = wp.abs(wp.dot(nrm, ray))
+        value = wp.abs(wp.dot(hit.normal, ray))
     elif mode == SHADE_SKY:
-        value = wp.abs(wp.dot(nrm, up_cam))
+        value = wp.abs(wp.dot(hit.normal, up_cam))
     else:
-        value = wp.min(1.0, depth_ref / wp.max(P[2], 1.0e-6))
+        value = wp.min(1.0, depth_ref / wp.max(hit.P[2], 1.0e-6))
     gray[y, x] = value
-    depth[y, x] = P[2]
-    xyz_local[y, x] = wp.transpose(R) * (P - t)
-    normal_cam[y, x] = nrm
+    depth[y, x] = hit.P[2]
+    xyz_local[y, x] = wp.transpose(R) * (hit.P - t)
+    normal_cam[y, x] = hit.normal
     source[y, x] = best_idx
-    count[y, x] = int(n)
+    count[y, x] = int(win.n)
+
+
+@wp.kernel
+def neighbor_render(
+    pixel_points: wp.array2d(dtype=wp.vec4),
+    pixel_index: wp.array2d(dtype=wp.int32),
+    depth_min: wp.array2d(dtype=float),
+    rays: wp.array2d(dtype=wp.vec3),
+    R: wp.mat33,
+    t: wp.vec3,
+    up_cam: wp.vec3,
+    radius: int,
+    xi: float,
+    mode: int,
+    depth_ref: float,
+    gray: wp.array2d(dtype=float),
+    depth: wp.array2d(dtype=float),
+    xyz_local: wp.array2d(dtype=wp.vec3),
+    normal_cam: wp.array2d(dtype=wp.vec3),
+    source: wp.array2d(dtype=wp.int32),
+    count: wp.array2d(dtype=wp.int32),
+):
+    """One radius everywhere; depth_min is the window minimum from the separable passes."""
+    y, x = wp.tid()
+    ray = rays[y, x]
+    dmin = depth_min[y, x]
+    win = Window()
+    win.dmin = dmin
+    if dmin < NO_DEPTH:
+        win = window_moments(pixel_points, y, x, radius, dmin, xi, ray)
+    shade_and_store(pixel_points, pixel_index, y, x, radius, win, ray, R, t, up_cam, xi, mode, depth_ref,
+                    gray, depth, xyz_local, normal_cam, source, count)
+
+
+@wp.kernel
+def neighbor_render_adaptive(
+    pixel_points: wp.array2d(dtype=wp.vec4),
+    pixel_index: wp.array2d(dtype=wp.int32),
+    radius_map: wp.array2d(dtype=wp.int32),
+    rays: wp.array2d(dtype=wp.vec3),
+    R: wp.mat33,
+    t: wp.vec3,
+    up_cam: wp.vec3,
+    max_radius: int,
+    xi: float,
+    mode: int,
+    depth_ref: float,
+    gray: wp.array2d(dtype=float),
+    depth: wp.array2d(dtype=float),
+    xyz_local: wp.array2d(dtype=wp.vec3),
+    normal_cam: wp.array2d(dtype=wp.vec3),
+    source: wp.array2d(dtype=wp.int32),
+    count: wp.array2d(dtype=wp.int32),
+):
+    """Each pixel's radius from radius_map, grown by one while the window holds fewer than 3
+    foreground points (up to max_radius); the radius used is written back to radius_map."""
+    y, x = wp.tid()
+    ray = rays[y, x]
+    radius = radius_map[y, x]
+    dmin = window_min_depth(pixel_points, y, x, radius)
+    win = Window()
+    win.dmin = dmin
+    if dmin < NO_DEPTH:
+        win = window_moments(pixel_points, y, x, radius, dmin, xi, ray)
+        while win.n < 3.0 and radius < max_radius:
+            radius += 1
+            win = window_moments(pixel_points, y, x, radius, window_min_depth(pixel_points, y, x, radius), xi, ray)
+    radius_map[y, x] = radius
+    shade_and_store(pixel_points, pixel_index, y, x, radius, win, ray, R, t, up_cam, xi, mode, depth_ref,
+                    gray, depth, xyz_local, normal_cam, source, count)
 
 
 @wp.kernel

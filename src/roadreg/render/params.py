@@ -31,7 +31,7 @@ def camera_params(camera: Camera, near: float = 0.1) -> dict:
         "width": camera.width, "height": camera.height, "model": 1 if fisheye else 0,
         "k_a": f if fisheye else d[0:4], "k_b": np.zeros(4) if fisheye else d[4:8],
         "k_c": np.zeros(4) if fisheye else d[8:12], "tilt": camera.tilt_matrix(),
-        "r2_max": valid_radius2(camera), "near": float(near),
+        "r2_max": valid_radius2(camera), "near": float(near), "distorted": int(camera.is_distorted),
     }
 
 
@@ -44,7 +44,7 @@ def to_warp_struct(params: dict):
     s = CameraParams()
     for key in ("fx", "fy", "cx", "cy", "skew", "r2_max", "near"):
         setattr(s, key, float(params[key]))
-    for key in ("width", "height", "model"):
+    for key in ("width", "height", "model", "distorted"):
         setattr(s, key, int(params[key]))
     for key in ("k_a", "k_b", "k_c"):
         setattr(s, key, wp.vec4(*[float(v) for v in params[key]]))

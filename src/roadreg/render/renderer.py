@@ -168,7 +168,7 @@ class Renderer:
 
     def render_device(self, camera: Camera, pose: Pose, options: RenderOptions | None = None):
         """Launch the kernels; results stay in device buffers. Returns (buffers, rendered camera, radius)."""
-        from roadreg.kernels.neighbor import direct_render, neighbor_render
+        from roadreg.kernels.neighbor import direct_render, neighbor_render, neighbor_render_adaptive
         from roadreg.kernels.zbuffer import resolve_zbuffer, zbuffer_points
 
         wp = self.wp
@@ -193,20 +193,21 @@ class Renderer:
             if appearance == "depth":
                 self._depth_shade_direct(buf, opts.depth_ref)
             return buf, cam, 0
+        up_cam = wp.vec3(*(pose.R @ np.asarray(opts.up_world, dtype=np.float64)).astype(np.float32))
+        shading = [float(opts.xi), SHADE_MODES[appearance], float(opts.depth_ref)]
+        outputs = [buf.gray, buf.depth, buf.xyz_local, buf.normal, buf.source, buf.count]
         if opts.radius is None:
             self._adaptive_radius(buf, opts)
             radius = -1
+            wp.launch(kernel=neighbor_render_adaptive, dim=shape,
+                      inputs=[buf.pixel_points, buf.pixel_index, buf.radius, rays, R, t, up_cam, int(opts.max_radius),
+                              *shading], outputs=outputs, device=self.device)
         else:
             radius = int(opts.radius)
             self._window_min(buf, radius)
-        up_cam = pose.R @ np.asarray(opts.up_world, dtype=np.float64)
-        wp.launch(
-            kernel=neighbor_render, dim=shape,
-            inputs=[buf.pixel_points, buf.pixel_index, buf.depth_min, buf.radius, rays, R, t,
-                    wp.vec3(*up_cam.astype(np.float32)),
-                    radius, int(opts.max_radius), float(opts.xi), SHADE_MODES[appearance], float(opts.depth_ref)],
-            outputs=[buf.gray, buf.depth, buf.xyz_local, buf.normal, buf.source, buf.count], device=self.device,
-        )
+            wp.launch(kernel=neighbor_render, dim=shape,
+                      inputs=[buf.pixel_points, buf.pixel_index, buf.depth_min, rays, R, t, up_cam, radius, *shading],
+                      outputs=outputs, device=self.device)
         return buf, cam, radius
 
     def _depth_shade_direct(self, buf: _Buffers, depth_ref: float) -> None:

@@ -1,0 +1,79 @@
+"""Per-kernel time of one neighbor render (which stage costs what), and the neighbor kernel at several block sizes.
+
+    python benchmarks/profile_render.py --device cuda --points 2e7 --size 3840x2160 --radii 1,3
+"""
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import numpy as np
+
+from bench_render import frustum_points
+from roadreg.camera import Camera
+from roadreg.cloud import PointCloud
+from roadreg.device import init_warp, resolve_device
+from roadreg.pose import Pose
+from roadreg.render import RenderOptions, Renderer
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--device", default="auto")
+    ap.add_argument("--points", default="2e7")
+    ap.add_argument("--size", default="3840x2160")
+    ap.add_argument("--radii", default="1,3")
+    ap.add_argument("--reps", type=int, default=20)
+    args = ap.parse_args()
+    wp = init_warp()
+    device = resolve_device(args.device)
+    n = int(float(args.points))
+    W, H = (int(v) for v in args.size.split("x"))
+    pts, vals = frustum_points(n)
+    renderer = Renderer(PointCloud(np.zeros(3), pts, intensity=vals), device=device)
+    f = W * 0.8
+    camera = Camera(W, H, [[f, 0, W / 2 - 0.5], [0, f, H / 2 - 0.5], [0, 0, 1]])
+    pose = Pose(np.eye(4))
+    real_launch = wp.launch
+    for r in (int(v) for v in args.radii.split(",")):
+        opts = RenderOptions(radius=r, xi=0.5, appearance="intensity")
+        renderer.render_device(camera, pose, opts)
+        recorded = []
+
+        def record(*a, **k):
+            recorded.append((a, k))
+            real_launch(*a, **k)
+
+        wp.launch = record
+        renderer.render_device(camera, pose, opts)
+        wp.launch = real_launch
+        wp.synchronize()
+        print(f"N={n} {W}x{H} r={r}")
+        for a, k in recorded:
+            def once():
+                real_launch(*a, **k)
+            once()
+            wp.synchronize()
+            samples = []
+            for _ in range(5):
+                t0 = time.perf_counter()
+                for _ in range(args.reps):
+                    once()
+                wp.synchronize()
+                samples.append((time.perf_counter() - t0) / args.reps)
+            print(f"  {k['kernel'].key:20s} {statistics.median(samples) * 1e3:8.3f} ms")
+        a, k = next((a, k) for a, k in recorded if k["kernel"].key == "neighbor_render")
+        for block in (64, 128, 256, 512):
+            kb = dict(k, block_dim=block)
+            real_launch(*a, **kb)
+            wp.synchronize()
+            t0 = time.perf_counter()
+            for _ in range(args.reps):
+                real_launch(*a, **kb)
+            wp.synchronize()
+            print(f"  neighbor_render block_dim={block:4d} {(time.perf_counter() - t0) / args.reps * 1e3:8.3f} ms")
+
+
+if __name__ == "__main__":
+    main()
