@@ -233,6 +233,64 @@ def surface_hit(win: Window, ray: wp.vec3, xi: float) -> Hit:
 
 
 @wp.func
+def pixel_value(mode: int, sw: float, sv: float, hit: Hit, ray: wp.vec3, up_cam: wp.vec3, depth_ref: float) -> float:
+    """The pixel's gray for a shading mode, from the IDW sums or the surface normal."""
+    if mode == SHADE_VALUES:
+        if sw > 0.0:
+            return sv / sw
+        return 0.0
+    if mode == SHADE_HEADLIGHT:
+        return wp.abs(wp.dot(hit.normal, ray))
+    if mode == SHADE_SKY:
+        return wp.abs(wp.dot(hit.normal, up_cam))
+    return wp.min(1.0, depth_ref / wp.max(hit.P[2], 1.0e-6))
+
+
+@wp.func
+def store_pixel(
+    y: int,
+    x: int,
+    value: float,
+    hit: Hit,
+    R: wp.mat33,
+    t: wp.vec3,
+    best_idx: int,
+    n: float,
+    gray: wp.array2d(dtype=float),
+    depth: wp.array2d(dtype=float),
+    xyz_local: wp.array2d(dtype=wp.vec3),
+    normal_cam: wp.array2d(dtype=wp.vec3),
+    source: wp.array2d(dtype=wp.int32),
+    count: wp.array2d(dtype=wp.int32),
+):
+    gray[y, x] = value
+    depth[y, x] = hit.P[2]
+    xyz_local[y, x] = wp.transpose(R) * (hit.P - t)
+    normal_cam[y, x] = hit.normal
+    source[y, x] = best_idx
+    count[y, x] = int(n)
+
+
+@wp.func
+def store_empty(
+    y: int,
+    x: int,
+    gray: wp.array2d(dtype=float),
+    depth: wp.array2d(dtype=float),
+    xyz_local: wp.array2d(dtype=wp.vec3),
+    normal_cam: wp.array2d(dtype=wp.vec3),
+    source: wp.array2d(dtype=wp.int32),
+    count: wp.array2d(dtype=wp.int32),
+):
+    gray[y, x] = 0.0
+    depth[y, x] = 0.0
+    xyz_local[y, x] = wp.vec3(0.0, 0.0, 0.0)
+    normal_cam[y, x] = wp.vec3(0.0, 0.0, 0.0)
+    source[y, x] = -1
+    count[y, x] = 0
+
+
+@wp.func
 def shade_and_store(
     pixel_points: wp.array2d(dtype=wp.vec4),
     pixel_index: wp.array2d(dtype=wp.int32),
@@ -256,12 +314,7 @@ def shade_and_store(
 ):
     """Plane hit, inverse-distance shading W_j = (xi + d_min - d_j) / exp(D_j), and the pixel's outputs."""
     if win.dmin >= NO_DEPTH:
-        gray[y, x] = 0.0
-        depth[y, x] = 0.0
-        xyz_local[y, x] = wp.vec3(0.0, 0.0, 0.0)
-        normal_cam[y, x] = wp.vec3(0.0, 0.0, 0.0)
-        source[y, x] = -1
-        count[y, x] = 0
+        store_empty(y, x, gray, depth, xyz_local, normal_cam, source, count)
         return
     hit = surface_hit(win, ray, xi)
     h = pixel_points.shape[0]
@@ -285,22 +338,8 @@ def shade_and_store(
                         if dist < best:
                             best = dist
                             best_idx = pixel_index[yy, xx]
-    value = float(0.0)
-    if mode == SHADE_VALUES:
-        if sw > 0.0:
-            value = sv / sw
-    elif mode == SHADE_HEADLIGHT:
-        value = wp.abs(wp.dot(hit.normal, ray))
-    elif mode == SHADE_SKY:
-        value = wp.abs(wp.dot(hit.normal, up_cam))
-    else:
-        value = wp.min(1.0, depth_ref / wp.max(hit.P[2], 1.0e-6))
-    gray[y, x] = value
-    depth[y, x] = hit.P[2]
-    xyz_local[y, x] = wp.transpose(R) * (hit.P - t)
-    normal_cam[y, x] = hit.normal
-    source[y, x] = best_idx
-    count[y, x] = int(win.n)
+    store_pixel(y, x, pixel_value(mode, sw, sv, hit, ray, up_cam, depth_ref), hit, R, t, best_idx, win.n,
+                gray, depth, xyz_local, normal_cam, source, count)
 
 
 @wp.kernel

@@ -123,3 +123,24 @@ def test_neighbor_render_matches_twin(device, rng, appearance, radius):
         assert ok[valid].mean() > 0.995
     src_ok = buf.source.numpy() == want["source"]
     assert src_ok[valid].mean() > 0.99  # nearest-point ties flip with float32 distances
+
+
+@pytest.mark.parametrize("radius", [1, 3, 4])
+def test_tiled_kernel_matches_simt_kernel_bit_for_bit(rng, radius):
+    """The shared-memory kernel (CUDA's fast path) against the plain one, on the CPU through Warp's
+    experimental CPU blocks; on CUDA the twin tests above already run the tiled path."""
+    import warp as wp
+
+    cam, cloud, pose = scene(rng)
+    previous = wp.config.enable_cpu_blocks
+    wp.config.enable_cpu_blocks = True
+    try:
+        plain = Renderer(cloud, device="cpu")
+        tiled = Renderer(cloud, device="cpu")
+        tiled.use_tiled = True
+        a = plain.render(cam, pose, RenderOptions(radius=radius)).as_npz_dict()
+        b = tiled.render(cam, pose, RenderOptions(radius=radius)).as_npz_dict()
+    finally:
+        wp.config.enable_cpu_blocks = previous
+    for key in a:
+        assert np.array_equal(a[key], b[key], equal_nan=True), key

@@ -23,6 +23,7 @@ from roadreg.render.values import point_values, resolve_appearance
 
 log = logging.getLogger(__name__)
 
+TILE_RADIUS = 4  # kernels.neighbor_tiled.TILE_RADIUS (kept here so importing this module compiles nothing)
 SHADE_MODES = {"rgb": 0, "intensity": 0, "headlight": 1, "sky": 2, "depth": 3}
 RENDER_MODES = ("neighbor", "direct")
 
@@ -90,7 +91,10 @@ class _Buffers:
     def __init__(self, wp, width: int, height: int, device: str):
         shape = (height, width)
         self.keys = wp.empty(shape, dtype=wp.uint64, device=device)
-        self.pixel_points = wp.empty(shape, dtype=wp.vec4, device=device)
+        # The resolved z-buffer carries a zero border for the tiled kernel; the others see the interior view.
+        pad = TILE_RADIUS
+        self.padded_points = wp.zeros((height + 2 * pad, width + 2 * pad), dtype=wp.vec4, device=device)
+        self.pixel_points = self.padded_points[pad:pad + height, pad:pad + width]
         self.pixel_index = wp.empty(shape, dtype=wp.int32, device=device)
         self.rows = wp.empty(shape, dtype=float, device=device)
         self.depth_min = wp.empty(shape, dtype=float, device=device)
@@ -118,6 +122,8 @@ class Renderer:
         self._values: dict[str, object] = {}
         self._rays: dict[tuple, tuple] = {}
         self._buffers: dict[tuple[int, int], _Buffers] = {}
+        # Shared-memory tiles pay off on CUDA; Warp's CPU backend runs one thread per block.
+        self.use_tiled = self.device.startswith("cuda")
 
     # ------------------------------------------------------------------ cache
     def _values_for(self, appearance: str):
@@ -205,9 +211,17 @@ class Renderer:
         else:
             radius = int(opts.radius)
             self._window_min(buf, radius)
-            wp.launch(kernel=neighbor_render, dim=shape,
-                      inputs=[buf.pixel_points, buf.pixel_index, buf.depth_min, rays, R, t, up_cam, radius, *shading],
-                      outputs=outputs, device=self.device)
+            if self.use_tiled and radius <= TILE_RADIUS:
+                from roadreg.kernels.neighbor_tiled import BLOCK_THREADS, BLOCK_X, BLOCK_Y, neighbor_render_tiled
+
+                grid = (-(-cam.height // BLOCK_Y), -(-cam.width // BLOCK_X))
+                wp.launch_tiled(kernel=neighbor_render_tiled, dim=grid,
+                                inputs=[buf.padded_points, buf.pixel_index, buf.depth_min, rays, R, t, up_cam, radius,
+                                        *shading], outputs=outputs, block_dim=BLOCK_THREADS, device=self.device)
+            else:
+                wp.launch(kernel=neighbor_render, dim=shape,
+                          inputs=[buf.pixel_points, buf.pixel_index, buf.depth_min, rays, R, t, up_cam, radius, *shading],
+                          outputs=outputs, device=self.device)
         return buf, cam, radius
 
     def _depth_shade_direct(self, buf: _Buffers, depth_ref: float) -> None:
