@@ -63,7 +63,9 @@ def main() -> None:
                 wp.synchronize()
                 samples.append((time.perf_counter() - t0) / args.reps)
             print(f"  {k['kernel'].key:20s} {statistics.median(samples) * 1e3:8.3f} ms")
-        a, k = next((a, k) for a, k in recorded if k["kernel"].key == "neighbor_render")
+        a, k = next((a, k) for a, k in recorded if k["kernel"].key.startswith("neighbor_render"))
+        if k["kernel"].key.endswith("tiled"):
+            continue  # its block size is fixed by the tile shape
         for block in (64, 128, 256, 512):
             kb = dict(k, block_dim=block)
             real_launch(*a, **kb)

@@ -86,5 +86,18 @@ def render(cloud, camera, pose, out, xyz_out, mode, radius, xi, appearance, scal
     click.echo(f"wrote {out} ({result.camera.width}x{result.camera.height}, {result.valid.mean():.1%} of pixels rendered)")
 
 
+@cli.command()
+@click.option("--out", default="roadreg-demo", show_default=True, type=click.Path(file_okay=False), help="Output folder.")
+@device_option
+def demo(out: str, device: str | None) -> None:
+    """Run roadreg on its packaged street scene (today: load and render; registration follows)."""
+    from roadreg.demo import run_demo
+
+    s = run_demo(out, device)
+    click.echo(f"loaded {s['points']} points in {s['load_s']:.2f} s; rendered {s['image'][0]}x{s['image'][1]} on "
+               f"{s['device']} in {s['render_s']:.2f} s ({s['rendered_fraction']:.0%} of pixels)")
+    click.echo(f"wrote {s['view']}")
+
+
 def main() -> None:
     cli(prog_name="roadreg")

@@ -1,8 +1,8 @@
 """Neighbor rendering with the window read from shared memory: the CUDA fast path for a fixed radius.
 
 Each block renders a BLOCK_Y x BLOCK_X patch of pixels. It loads the patch plus a
-TILE_RADIUS border of the resolved z-buffer into shared memory once, so the two
-passes over every pixel's (2r+1)^2 window (moments, then shading) read shared
+TILE_RADIUS border of the resolved z-buffer into shared memory once, so the passes
+over every pixel's (2r+1)^2 window (minimum depth, moments, shading) read shared
 memory instead of global memory. The z-buffer image must carry a TILE_RADIUS
 zero border on every side (the renderer allocates it padded and gives the other
 kernels the interior view). The math is kernels.neighbor's: same functions, same
@@ -25,7 +25,6 @@ BLOCK_THREADS = _BX * _BY
 def neighbor_render_tiled(
     padded_points: wp.array2d(dtype=wp.vec4),
     pixel_index: wp.array2d(dtype=wp.int32),
-    depth_min: wp.array2d(dtype=float),
     rays: wp.array2d(dtype=wp.vec3),
     R: wp.mat33,
     t: wp.vec3,
@@ -52,11 +51,19 @@ def neighbor_render_tiled(
     lx = lane - ly * BLOCK_X
     y = by * BLOCK_Y + ly
     x = bx * BLOCK_X + lx
-    h = depth_min.shape[0]
-    w = depth_min.shape[1]
+    h = pixel_index.shape[0]
+    w = pixel_index.shape[1]
     if y >= h or x >= w:
         return
-    dmin = depth_min[y, x]
+    cy = ly + TILE_RADIUS
+    cx = lx + TILE_RADIUS
+    # Out-of-image neighbours are the zero border: z = 0 reads as empty, as in the SIMT kernel.
+    dmin = float(NO_DEPTH)
+    for dy in range(-radius, radius + 1):
+        for dx in range(-radius, radius + 1):
+            z = tile[cy + dy, cx + dx][2]
+            if z > 0.0:
+                dmin = wp.min(dmin, z)
     if dmin >= NO_DEPTH:
         store_empty(y, x, gray, depth, xyz_local, normal_cam, source, count)
         return
@@ -67,9 +74,6 @@ def neighbor_render_tiled(
     n = float(0.0)
     s = wp.vec3(0.0)
     S = wp.mat33(0.0)
-    cy = ly + TILE_RADIUS
-    cx = lx + TILE_RADIUS
-    # Out-of-image neighbours are the zero border: z = 0 reads as empty, as in the SIMT kernel.
     for dy in range(-radius, radius + 1):
         for dx in range(-radius, radius + 1):
             pv = tile[cy + dy, cx + dx]

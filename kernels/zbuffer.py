@@ -2,7 +2,9 @@
 
 The key packs camera depth in 0.1 mm units above the 32-bit point index, so the
 winner is the nearest point and, on equal quantised depth, the lowest index:
-deterministic on every device. NumPy twin: roadreg.kernels.reference.zbuffer.
+deterministic on every device. Points are vec4 (local x, y, z, value) so that the
+resolve pass gathers each winner with one aligned 16-byte load.
+NumPy twin: roadreg.kernels.reference.zbuffer.
 """
 import warp as wp
 
@@ -15,7 +17,7 @@ MAX_DEPTH_M = wp.constant(400000.0)  # 0.1 mm units must fit in 32 bits
 
 @wp.kernel
 def zbuffer_points(
-    points: wp.array(dtype=wp.vec3),
+    points: wp.array(dtype=wp.vec4),
     R: wp.mat33,
     t: wp.vec3,
     cam: CameraParams,
@@ -23,7 +25,8 @@ def zbuffer_points(
     keys: wp.array2d(dtype=wp.uint64),
 ):
     i = wp.tid()
-    p = R * points[i] + t
+    pv = points[i]
+    p = R * wp.vec3(pv[0], pv[1], pv[2]) + t
     if p[2] >= far:
         return
     q = project_cam(p, cam)
@@ -40,8 +43,7 @@ def zbuffer_points(
 @wp.kernel
 def resolve_zbuffer(
     keys: wp.array2d(dtype=wp.uint64),
-    points: wp.array(dtype=wp.vec3),
-    values: wp.array(dtype=float),
+    points: wp.array(dtype=wp.vec4),
     R: wp.mat33,
     t: wp.vec3,
     pixel_points: wp.array2d(dtype=wp.vec4),
@@ -55,6 +57,15 @@ def resolve_zbuffer(
         pixel_index[y, x] = -1
         return
     i = int(k & wp.uint64(0xFFFFFFFF))
-    p = R * points[i] + t
-    pixel_points[y, x] = wp.vec4(p[0], p[1], p[2], values[i])
+    pv = points[i]  # one aligned 16-byte gather: local xyz and the point's value
+    p = R * wp.vec3(pv[0], pv[1], pv[2]) + t
+    pixel_points[y, x] = wp.vec4(p[0], p[1], p[2], pv[3])
     pixel_index[y, x] = i
+
+
+@wp.kernel
+def set_point_values(values: wp.array(dtype=float), points: wp.array(dtype=wp.vec4)):
+    """Write per-point values into the w component of (x, y, z, value) points."""
+    i = wp.tid()
+    p = points[i]
+    points[i] = wp.vec4(p[0], p[1], p[2], values[i])

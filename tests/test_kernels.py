@@ -8,6 +8,7 @@ from roadreg.kernels import reference as ref
 from roadreg.pose import Pose
 from roadreg.render import RenderOptions, Renderer
 from roadreg.render.params import camera_params, to_warp_struct
+from roadreg.render.values import point_values
 from scenes import plane_cloud
 
 DEVICES = warp_devices()
@@ -79,7 +80,7 @@ def test_zbuffer_and_resolve_match_twin(device, rng):
     depth_units = lambda k: (k >> np.uint64(32)).astype(np.int64)  # noqa: E731
     both = (keys_k != ref.EMPTY_KEY) & (keys_r != ref.EMPTY_KEY)
     assert np.abs(depth_units(keys_k[both]) - depth_units(keys_r[both])).max() <= 5000  # 0.5 m: the two walls
-    pp_r, idx_r = ref.resolve(keys_k, cloud.xyz_local, renderer._values_for("rgb").numpy(), R, t)
+    pp_r, idx_r = ref.resolve(keys_k, cloud.xyz_local, point_values(cloud, "rgb"), R, t)
     assert np.array_equal(buf.pixel_index.numpy(), idx_r)
     assert np.allclose(buf.pixel_points.numpy(), pp_r, atol=1e-5)
 
@@ -106,7 +107,8 @@ def test_neighbor_render_matches_twin(device, rng, appearance, radius):
                 for k in outs[0]}
     else:
         dmin = ref.window_min(pp, radius)
-        assert np.allclose(buf.depth_min.numpy(), dmin)
+        if not renderer.use_tiled:  # the tiled kernel takes its window minimum in shared memory
+            assert np.allclose(buf.depth_min.numpy(), dmin)
         want = ref.neighbor_render(pp, buf.pixel_index.numpy(), dmin, rcam.ray_map(), R, t, pose.R @ [0, 0, 1],
                                    radius, 0.3, {"rgb": 0, "headlight": 1, "sky": 2, "depth": 3}[appearance], 5.0)
     got_count = buf.count.numpy()

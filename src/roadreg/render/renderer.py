@@ -24,6 +24,7 @@ from roadreg.render.values import point_values, resolve_appearance
 log = logging.getLogger(__name__)
 
 TILE_RADIUS = 4  # kernels.neighbor_tiled.TILE_RADIUS (kept here so importing this module compiles nothing)
+SIMT_BLOCK = 128  # neighbor kernels: 15 % faster than 256 on an H100 (benchmarks/profile_render.py)
 SHADE_MODES = {"rgb": 0, "intensity": 0, "headlight": 1, "sky": 2, "depth": 3}
 RENDER_MODES = ("neighbor", "direct")
 
@@ -118,18 +119,25 @@ class Renderer:
         self.device = resolve_device(device)
         self.cloud = cloud
         self.options = options
-        self.points = self.wp.array(cloud.xyz_local, dtype=self.wp.vec3, device=self.device)
-        self._values: dict[str, object] = {}
+        # (x, y, z, value) per point; w holds the values of `self._appearance`, refilled when it changes.
+        xyzw = np.concatenate([cloud.xyz_local, np.zeros((len(cloud), 1), np.float32)], axis=1)
+        self.points = self.wp.array(xyzw, dtype=self.wp.vec4, device=self.device)
+        self._appearance = "none"
         self._rays: dict[tuple, tuple] = {}
         self._buffers: dict[tuple[int, int], _Buffers] = {}
         # Shared-memory tiles pay off on CUDA; Warp's CPU backend runs one thread per block.
         self.use_tiled = self.device.startswith("cuda")
 
     # ------------------------------------------------------------------ cache
-    def _values_for(self, appearance: str):
-        if appearance not in self._values:
-            self._values[appearance] = self.wp.array(point_values(self.cloud, appearance), dtype=float, device=self.device)
-        return self._values[appearance]
+    def _use_values(self, appearance: str) -> None:
+        """Make the points' w component hold the per-point values of `appearance`."""
+        from roadreg.kernels.zbuffer import set_point_values
+
+        if appearance != self._appearance:
+            values = self.wp.array(point_values(self.cloud, appearance), dtype=float, device=self.device)
+            self.wp.launch(kernel=set_point_values, dim=len(self.cloud), inputs=[values], outputs=[self.points],
+                           device=self.device)
+            self._appearance = appearance
 
     def _camera_arrays(self, camera: Camera, near: float):
         key = (camera.size, camera.K.tobytes(), camera.dist.tobytes(), camera.model, near)
@@ -185,13 +193,13 @@ class Renderer:
             appearance = "depth"  # direct projection has no surface normals to shade
         params, rays = self._camera_arrays(cam, opts.near)
         buf = self._buffers_for(cam)
-        values = self._values_for(appearance if appearance in ("rgb", "intensity") else "none")
+        self._use_values(appearance if appearance in ("rgb", "intensity") else "none")
         R, t = self._local_pose(pose)
         shape = (cam.height, cam.width)
         buf.keys.fill_(wp.uint64(0xFFFFFFFFFFFFFFFF))
         wp.launch(kernel=zbuffer_points, dim=len(self.cloud), inputs=[self.points, R, t, params, float(opts.far)],
                   outputs=[buf.keys], device=self.device)
-        wp.launch(kernel=resolve_zbuffer, dim=shape, inputs=[buf.keys, self.points, values, R, t],
+        wp.launch(kernel=resolve_zbuffer, dim=shape, inputs=[buf.keys, self.points, R, t],
                   outputs=[buf.pixel_points, buf.pixel_index], device=self.device)
         if opts.mode == "direct":
             wp.launch(kernel=direct_render, dim=shape, inputs=[buf.pixel_points, buf.pixel_index, R, t],
@@ -207,21 +215,21 @@ class Renderer:
             radius = -1
             wp.launch(kernel=neighbor_render_adaptive, dim=shape,
                       inputs=[buf.pixel_points, buf.pixel_index, buf.radius, rays, R, t, up_cam, int(opts.max_radius),
-                              *shading], outputs=outputs, device=self.device)
+                              *shading], outputs=outputs, block_dim=SIMT_BLOCK, device=self.device)
         else:
             radius = int(opts.radius)
-            self._window_min(buf, radius)
             if self.use_tiled and radius <= TILE_RADIUS:
                 from roadreg.kernels.neighbor_tiled import BLOCK_THREADS, BLOCK_X, BLOCK_Y, neighbor_render_tiled
 
                 grid = (-(-cam.height // BLOCK_Y), -(-cam.width // BLOCK_X))
                 wp.launch_tiled(kernel=neighbor_render_tiled, dim=grid,
-                                inputs=[buf.padded_points, buf.pixel_index, buf.depth_min, rays, R, t, up_cam, radius,
-                                        *shading], outputs=outputs, block_dim=BLOCK_THREADS, device=self.device)
+                                inputs=[buf.padded_points, buf.pixel_index, rays, R, t, up_cam, radius, *shading],
+                                outputs=outputs, block_dim=BLOCK_THREADS, device=self.device)
             else:
+                self._window_min(buf, radius)
                 wp.launch(kernel=neighbor_render, dim=shape,
                           inputs=[buf.pixel_points, buf.pixel_index, buf.depth_min, rays, R, t, up_cam, radius, *shading],
-                          outputs=outputs, device=self.device)
+                          outputs=outputs, block_dim=SIMT_BLOCK, device=self.device)
         return buf, cam, radius
 
     def _depth_shade_direct(self, buf: _Buffers, depth_ref: float) -> None:
