@@ -36,23 +36,28 @@ def main() -> None:
     camera = Camera(W, H, [[f, 0, W / 2 - 0.5], [0, f, H / 2 - 0.5], [0, 0, 1]])
     pose = Pose(np.eye(4))
     real_launch = wp.launch
+    real_tiled = wp.launch_tiled
     for r in (int(v) for v in args.radii.split(",")):
         opts = RenderOptions(radius=r, xi=0.5, appearance="intensity")
         renderer.render_device(camera, pose, opts)
         recorded = []
 
         def record(*a, **k):
-            recorded.append((a, k))
+            recorded.append((real_launch, a, k))
             real_launch(*a, **k)
 
-        wp.launch = record
+        def record_tiled(*a, **k):
+            recorded.append((real_tiled, a, k))
+            real_tiled(*a, **k)
+
+        wp.launch, wp.launch_tiled = record, record_tiled
         renderer.render_device(camera, pose, opts)
-        wp.launch = real_launch
+        wp.launch, wp.launch_tiled = real_launch, real_tiled
         wp.synchronize()
         print(f"N={n} {W}x{H} r={r}")
-        for a, k in recorded:
+        for launch, a, k in recorded:
             def once():
-                real_launch(*a, **k)
+                launch(*a, **k)
             once()
             wp.synchronize()
             samples = []
@@ -63,8 +68,8 @@ def main() -> None:
                 wp.synchronize()
                 samples.append((time.perf_counter() - t0) / args.reps)
             print(f"  {k['kernel'].key:20s} {statistics.median(samples) * 1e3:8.3f} ms")
-        a, k = next((a, k) for a, k in recorded if k["kernel"].key.startswith("neighbor_render"))
-        if k["kernel"].key.endswith("tiled"):
+        launch, a, k = next(rec for rec in recorded if rec[2]["kernel"].key.startswith("neighbor_render"))
+        if launch is real_tiled:
             continue  # its block size is fixed by the tile shape
         for block in (64, 128, 256, 512):
             kb = dict(k, block_dim=block)

@@ -4,6 +4,9 @@ NumPy twin: roadreg.kernels.reference.project_points.
 """
 import warp as wp
 
+# Forward only: no gradients are taken, and skipping the adjoint halves compile time.
+wp.set_module_options({"enable_backward": False})
+
 MODEL_PINHOLE = wp.constant(0)
 MODEL_FISHEYE = wp.constant(1)
 

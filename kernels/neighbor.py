@@ -5,6 +5,9 @@ window minimum of depth. NumPy twin: roadreg.kernels.reference.neighbor_render.
 """
 import warp as wp
 
+# Forward only: no gradients are taken, and skipping the adjoint halves compile time.
+wp.set_module_options({"enable_backward": False})
+
 SHADE_VALUES = wp.constant(0)  # inverse-distance-weighted point values (gray from RGB, intensity)
 SHADE_HEADLIGHT = wp.constant(1)  # Lambert with the light at the camera: |n . ray|
 SHADE_SKY = wp.constant(2)  # Lambert with the light overhead: |n . up|
@@ -332,7 +335,7 @@ def shade_and_store(
                     pv = pixel_points[yy, xx]
                     if pv[2] > 0.0 and pv[2] - win.dmin <= xi:
                         dist = wp.length(wp.vec3(pv[0], pv[1], pv[2]) - hit.P)
-                        wgt = (xi + win.dmin - pv[2]) / wp.exp(dist)
+                        wgt = (xi + win.dmin - pv[2]) * wp.exp(-dist)
                         sw += wgt
                         sv += wgt * pv[3]
                         if dist < best:

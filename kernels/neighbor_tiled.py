@@ -10,6 +10,9 @@ NumPy twin (roadreg.kernels.reference.neighbor_render).
 """
 import warp as wp
 
+# Forward only (no gradients are taken); fast math: the CUDA path's exp, sqrt and divisions.
+wp.set_module_options({"enable_backward": False, "fast_math": True})
+
 from roadreg.kernels.neighbor import NO_DEPTH, Window, pixel_value, store_empty, store_pixel, surface_hit
 
 _RADIUS, _BX, _BY = 4, 32, 8
@@ -96,7 +99,7 @@ def neighbor_render_tiled(
             pv = tile[cy + dy, cx + dx]
             if pv[2] > 0.0 and pv[2] - dmin <= xi:
                 dist = wp.length(wp.vec3(pv[0], pv[1], pv[2]) - hit.P)
-                wgt = (xi + dmin - pv[2]) / wp.exp(dist)
+                wgt = (xi + dmin - pv[2]) * wp.exp(-dist)
                 sw += wgt
                 sv += wgt * pv[3]
                 if dist < best:

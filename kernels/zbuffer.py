@@ -8,6 +8,9 @@ NumPy twin: roadreg.kernels.reference.zbuffer.
 """
 import warp as wp
 
+# Forward only: no gradients are taken, and skipping the adjoint halves compile time.
+wp.set_module_options({"enable_backward": False})
+
 from roadreg.kernels.camera import CameraParams, project_cam
 
 EMPTY_KEY = wp.constant(wp.uint64(0xFFFFFFFFFFFFFFFF))
