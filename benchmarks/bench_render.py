@@ -137,9 +137,8 @@ def main() -> None:
                        "zbuffer_gpts_s": n / z_ours / 1e9, "mpix_s": W * H / ours / 1e6, "gpts_s": n / ours / 1e9}
                 rows.append(row)
                 print(json.dumps(row), flush=True)
-        del renderer
     print()
-    print(f"| device | points | size | r | roadreg ms | reference ms | speedup | z-buffer ms | z-buffer G pts/s | M px/s |")
+    print("| device | points | size | r | roadreg ms | reference ms | speedup | z-buffer ms | z-buffer G pts/s | M px/s |")
     print("|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         print(f"| {r['device_name']} | {r['points']:.0e} | {r['size']} | {r['radius']} | {r['ours_ms']:.2f} | "

@@ -7,8 +7,7 @@ returns host maps; `render_many` re-renders many poses without re-uploading.
 from __future__ import annotations
 
 import logging
-import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Iterable, Iterator
 
 import numpy as np
@@ -17,13 +16,18 @@ from roadreg.camera import Camera
 from roadreg.cloud import PointCloud
 from roadreg.device import init_warp, resolve_device
 from roadreg.errors import InputError
+from roadreg.kernels.neighbor import (
+    adaptive_radius, direct_render, front_rows, neighbor_render, neighbor_render_adaptive, window_min_cols,
+    window_min_rows,
+)
+from roadreg.kernels.neighbor_tiled import BLOCK_THREADS, BLOCK_X, BLOCK_Y, TILE_RADIUS, neighbor_render_tiled
+from roadreg.kernels.zbuffer import resolve_zbuffer, set_point_values, zbuffer_points
 from roadreg.pose import Pose
 from roadreg.render.params import camera_params, to_warp_struct
 from roadreg.render.values import point_values, resolve_appearance
 
 log = logging.getLogger(__name__)
 
-TILE_RADIUS = 4  # kernels.neighbor_tiled.TILE_RADIUS (kept here so importing this module compiles nothing)
 SIMT_BLOCK = 128  # neighbor kernels: 15 % faster than 256 on an H100 (benchmarks/profile_render.py)
 SHADE_MODES = {"rgb": 0, "intensity": 0, "headlight": 1, "sky": 2, "depth": 3}
 RENDER_MODES = ("neighbor", "direct")
@@ -131,8 +135,6 @@ class Renderer:
     # ------------------------------------------------------------------ cache
     def _use_values(self, appearance: str) -> None:
         """Make the points' w component hold the per-point values of `appearance`."""
-        from roadreg.kernels.zbuffer import set_point_values
-
         if appearance != self._appearance:
             values = self.wp.array(point_values(self.cloud, appearance), dtype=float, device=self.device)
             self.wp.launch(kernel=set_point_values, dim=len(self.cloud), inputs=[values], outputs=[self.points],
@@ -161,16 +163,12 @@ class Renderer:
 
     def _window_min(self, buf: _Buffers, radius: int) -> None:
         wp = self.wp
-        from roadreg.kernels.neighbor import window_min_cols, window_min_rows
-
         shape = buf.keys.shape
         wp.launch(kernel=window_min_rows, dim=shape, inputs=[buf.pixel_points, radius], outputs=[buf.rows], device=self.device)
         wp.launch(kernel=window_min_cols, dim=shape, inputs=[buf.rows, radius], outputs=[buf.depth_min], device=self.device)
 
     def _adaptive_radius(self, buf: _Buffers, opts: RenderOptions) -> None:
         """Per-pixel radius map from the local density of the nearest surface in the z-buffer."""
-        from roadreg.kernels.neighbor import adaptive_radius, front_rows
-
         shape = buf.keys.shape
         self._window_min(buf, int(opts.max_radius))
         self.wp.launch(kernel=front_rows, dim=shape,
@@ -182,9 +180,6 @@ class Renderer:
 
     def render_device(self, camera: Camera, pose: Pose, options: RenderOptions | None = None):
         """Launch the kernels; results stay in device buffers. Returns (buffers, rendered camera, radius)."""
-        from roadreg.kernels.neighbor import direct_render, neighbor_render, neighbor_render_adaptive
-        from roadreg.kernels.zbuffer import resolve_zbuffer, zbuffer_points
-
         wp = self.wp
         opts = options or self.options
         cam = camera if opts.scale == 1.0 else camera.scaled(opts.scale)
@@ -219,8 +214,6 @@ class Renderer:
         else:
             radius = int(opts.radius)
             if self.use_tiled and radius <= TILE_RADIUS:
-                from roadreg.kernels.neighbor_tiled import BLOCK_THREADS, BLOCK_X, BLOCK_Y, neighbor_render_tiled
-
                 grid = (-(-cam.height // BLOCK_Y), -(-cam.width // BLOCK_X))
                 wp.launch_tiled(kernel=neighbor_render_tiled, dim=grid,
                                 inputs=[buf.padded_points, buf.pixel_index, rays, R, t, up_cam, radius, *shading],
@@ -263,7 +256,3 @@ class Renderer:
         """Render each pose in turn, reusing the uploaded cloud, rays and buffers."""
         for pose in poses:
             yield self.render(camera, pose, options)
-
-    def with_options(self, **changes) -> RenderOptions:
-        """This renderer's options with some fields changed."""
-        return replace(self.options, **changes)
