@@ -32,6 +32,7 @@ def run_demo(out_dir: str | Path, device: str | None = None) -> dict:
     camera = read_camera(files["camera.json"])
     pose = read_pose(files["pose.json"])
     t_load = time.perf_counter() - t0
+    log.info("demo scene: %d points, camera %dx%d, loaded in %.2f s", len(cloud), camera.width, camera.height, t_load)
     renderer = Renderer(cloud, device=device)
     view = renderer.render(camera, pose)
     t_render = time.perf_counter() - t0 - t_load

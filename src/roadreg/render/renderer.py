@@ -249,6 +249,8 @@ class Renderer:
         gray[~valid] = 0.0
         source = buf.source.numpy().astype(np.int64)
         source[~valid] = -1
+        log.debug("rendered %dx%d on %s (mode %s, radius %s): %.1f%% of pixels", cam.width, cam.height, self.device,
+                  opts.mode, "adaptive" if radius < 0 else radius, 100.0 * valid.mean())
         return RenderResult(cam, pose, np.clip(gray, 0.0, 1.0), np.where(valid, depth, np.nan).astype(np.float32),
                             xyz, normal, source, valid, radius)
 
