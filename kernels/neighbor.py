@@ -3,6 +3,8 @@
 Inputs are the resolved z-buffer (camera-frame point and value per pixel) and the
 window minimum of depth. NumPy twin: roadreg.kernels.reference.neighbor_render.
 """
+from typing import Any
+
 import warp as wp
 
 # Forward only: no gradients are taken, and skipping the adjoint halves compile time.
@@ -13,6 +15,7 @@ SHADE_HEADLIGHT = wp.constant(1)  # Lambert with the light at the camera: |n . r
 SHADE_SKY = wp.constant(2)  # Lambert with the light overhead: |n . up|
 SHADE_DEPTH = wp.constant(3)  # inverse depth, scaled by depth_ref / d
 NO_DEPTH = wp.constant(1.0e30)
+MAX_RADIUS = 32  # the widest window served; the padded z-buffer image carries a border this wide
 
 
 @wp.kernel
@@ -154,31 +157,37 @@ class Hit:
     normal: wp.vec3
 
 
+@wp.struct
+class Shading:
+    """IDW sums of one pixel's window and the offset of the point nearest to its 3D point."""
+
+    sw: float
+    sv: float
+    best_dy: int
+    best_dx: int
+
+
+# The window functions below read `src`, a zero-bordered image of resolved points (the
+# padded z-buffer in global memory, or a shared-memory tile of it), around the centre
+# (cy, cx) in src's own indices. The border must be at least the radius wide: out-of-image
+# neighbours then read z = 0, i.e. empty, and no bounds checks are needed.
+
+
 @wp.func
-def window_min_depth(pixel_points: wp.array2d(dtype=wp.vec4), y: int, x: int, radius: int) -> float:
-    h = pixel_points.shape[0]
-    w = pixel_points.shape[1]
+def window_min_depth(src: Any, cy: int, cx: int, radius: int) -> float:
     dmin = float(NO_DEPTH)
     for dy in range(-radius, radius + 1):
-        yy = y + dy
-        if yy >= 0 and yy < h:
-            for dx in range(-radius, radius + 1):
-                xx = x + dx
-                if xx >= 0 and xx < w:
-                    z = pixel_points[yy, xx][2]
-                    if z > 0.0:
-                        dmin = wp.min(dmin, z)
+        for dx in range(-radius, radius + 1):
+            z = src[cy + dy, cx + dx][2]
+            if z > 0.0:
+                dmin = wp.min(dmin, z)
     return dmin
 
 
 @wp.func
-def window_moments(
-    pixel_points: wp.array2d(dtype=wp.vec4), y: int, x: int, radius: int, dmin: float, xi: float, ray: wp.vec3
-) -> Window:
+def window_moments(src: Any, cy: int, cx: int, radius: int, dmin: float, xi: float, ray: wp.vec3) -> Window:
     """Moments of the foreground points (depth within xi of dmin), taken about a point near the
     surface on the pixel's ray so that float32 sums stay well conditioned."""
-    h = pixel_points.shape[0]
-    w = pixel_points.shape[1]
     win = Window()
     win.dmin = dmin
     win.ref = ray * (dmin / ray[2])
@@ -186,21 +195,45 @@ def window_moments(
     s = wp.vec3(0.0)
     S = wp.mat33(0.0)
     for dy in range(-radius, radius + 1):
-        yy = y + dy
-        if yy >= 0 and yy < h:
-            for dx in range(-radius, radius + 1):
-                xx = x + dx
-                if xx >= 0 and xx < w:
-                    pv = pixel_points[yy, xx]
-                    if pv[2] > 0.0 and pv[2] - dmin <= xi:
-                        q = wp.vec3(pv[0], pv[1], pv[2]) - win.ref
-                        n += 1.0
-                        s += q
-                        S += wp.outer(q, q)
+        for dx in range(-radius, radius + 1):
+            pv = src[cy + dy, cx + dx]
+            if pv[2] > 0.0 and pv[2] - dmin <= xi:
+                q = wp.vec3(pv[0], pv[1], pv[2]) - win.ref
+                n += 1.0
+                s += q
+                S += wp.outer(q, q)
     win.n = n
     win.s = s
     win.S = S
     return win
+
+
+@wp.func
+def window_shading(src: Any, cy: int, cx: int, radius: int, win: Window, P: wp.vec3, xi: float) -> Shading:
+    """Inverse-distance weights W_j = (xi + d_min - d_j) exp(-D_j), D_j = |P_j - P|, over the foreground."""
+    sw = float(0.0)
+    sv = float(0.0)
+    best = float(1.0e30)
+    best_dy = int(0)
+    best_dx = int(0)
+    for dy in range(-radius, radius + 1):
+        for dx in range(-radius, radius + 1):
+            pv = src[cy + dy, cx + dx]
+            if pv[2] > 0.0 and pv[2] - win.dmin <= xi:
+                dist = wp.length(wp.vec3(pv[0], pv[1], pv[2]) - P)
+                wgt = (xi + win.dmin - pv[2]) * wp.exp(-dist)
+                sw += wgt
+                sv += wgt * pv[3]
+                if dist < best:
+                    best = dist
+                    best_dy = dy
+                    best_dx = dx
+    out = Shading()
+    out.sw = sw
+    out.sv = sv
+    out.best_dy = best_dy
+    out.best_dx = best_dx
+    return out
 
 
 @wp.func
@@ -295,7 +328,9 @@ def store_empty(
 
 @wp.func
 def shade_and_store(
-    pixel_points: wp.array2d(dtype=wp.vec4),
+    src: Any,
+    cy: int,
+    cx: int,
     pixel_index: wp.array2d(dtype=wp.int32),
     y: int,
     x: int,
@@ -315,39 +350,20 @@ def shade_and_store(
     source: wp.array2d(dtype=wp.int32),
     count: wp.array2d(dtype=wp.int32),
 ):
-    """Plane hit, inverse-distance shading W_j = (xi + d_min - d_j) / exp(D_j), and the pixel's outputs."""
+    """Plane hit, IDW shading and the outputs of pixel (y, x), whose window is centred at (cy, cx) of src."""
     if win.dmin >= NO_DEPTH:
         store_empty(y, x, gray, depth, xyz_local, normal_cam, source, count)
         return
     hit = surface_hit(win, ray, xi)
-    h = pixel_points.shape[0]
-    w = pixel_points.shape[1]
-    sw = float(0.0)
-    sv = float(0.0)
-    best = float(1.0e30)
-    best_idx = int(-1)
-    for dy in range(-radius, radius + 1):
-        yy = y + dy
-        if yy >= 0 and yy < h:
-            for dx in range(-radius, radius + 1):
-                xx = x + dx
-                if xx >= 0 and xx < w:
-                    pv = pixel_points[yy, xx]
-                    if pv[2] > 0.0 and pv[2] - win.dmin <= xi:
-                        dist = wp.length(wp.vec3(pv[0], pv[1], pv[2]) - hit.P)
-                        wgt = (xi + win.dmin - pv[2]) * wp.exp(-dist)
-                        sw += wgt
-                        sv += wgt * pv[3]
-                        if dist < best:
-                            best = dist
-                            best_idx = pixel_index[yy, xx]
-    store_pixel(y, x, pixel_value(mode, sw, sv, hit, ray, up_cam, depth_ref), hit, R, t, best_idx, win.n,
-                gray, depth, xyz_local, normal_cam, source, count)
+    sh = window_shading(src, cy, cx, radius, win, hit.P, xi)
+    store_pixel(y, x, pixel_value(mode, sh.sw, sh.sv, hit, ray, up_cam, depth_ref), hit, R, t,
+                pixel_index[y + sh.best_dy, x + sh.best_dx], win.n, gray, depth, xyz_local, normal_cam, source, count)
 
 
 @wp.kernel
 def neighbor_render(
-    pixel_points: wp.array2d(dtype=wp.vec4),
+    padded_points: wp.array2d(dtype=wp.vec4),
+    pad: int,
     pixel_index: wp.array2d(dtype=wp.int32),
     depth_min: wp.array2d(dtype=float),
     rays: wp.array2d(dtype=wp.vec3),
@@ -372,14 +388,15 @@ def neighbor_render(
     win = Window()
     win.dmin = dmin
     if dmin < NO_DEPTH:
-        win = window_moments(pixel_points, y, x, radius, dmin, xi, ray)
-    shade_and_store(pixel_points, pixel_index, y, x, radius, win, ray, R, t, up_cam, xi, mode, depth_ref,
-                    gray, depth, xyz_local, normal_cam, source, count)
+        win = window_moments(padded_points, y + pad, x + pad, radius, dmin, xi, ray)
+    shade_and_store(padded_points, y + pad, x + pad, pixel_index, y, x, radius, win, ray, R, t, up_cam, xi, mode,
+                    depth_ref, gray, depth, xyz_local, normal_cam, source, count)
 
 
 @wp.kernel
 def neighbor_render_adaptive(
-    pixel_points: wp.array2d(dtype=wp.vec4),
+    padded_points: wp.array2d(dtype=wp.vec4),
+    pad: int,
     pixel_index: wp.array2d(dtype=wp.int32),
     radius_map: wp.array2d(dtype=wp.int32),
     rays: wp.array2d(dtype=wp.vec3),
@@ -400,18 +417,20 @@ def neighbor_render_adaptive(
     """Each pixel's radius from radius_map, grown by one while the window holds fewer than 3
     foreground points (up to max_radius); the radius used is written back to radius_map."""
     y, x = wp.tid()
+    cy = y + pad
+    cx = x + pad
     ray = rays[y, x]
     radius = radius_map[y, x]
-    dmin = window_min_depth(pixel_points, y, x, radius)
+    dmin = window_min_depth(padded_points, cy, cx, radius)
     win = Window()
     win.dmin = dmin
     if dmin < NO_DEPTH:
-        win = window_moments(pixel_points, y, x, radius, dmin, xi, ray)
+        win = window_moments(padded_points, cy, cx, radius, dmin, xi, ray)
         while win.n < 3.0 and radius < max_radius:
             radius += 1
-            win = window_moments(pixel_points, y, x, radius, window_min_depth(pixel_points, y, x, radius), xi, ray)
+            win = window_moments(padded_points, cy, cx, radius, window_min_depth(padded_points, cy, cx, radius), xi, ray)
     radius_map[y, x] = radius
-    shade_and_store(pixel_points, pixel_index, y, x, radius, win, ray, R, t, up_cam, xi, mode, depth_ref,
+    shade_and_store(padded_points, cy, cx, pixel_index, y, x, radius, win, ray, R, t, up_cam, xi, mode, depth_ref,
                     gray, depth, xyz_local, normal_cam, source, count)
 
 

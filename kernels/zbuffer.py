@@ -8,14 +8,13 @@ NumPy twin: roadreg.kernels.reference.zbuffer.
 """
 import warp as wp
 
+from roadreg.kernels.camera import CameraParams, project_cam
+
 # Forward only: no gradients are taken, and skipping the adjoint halves compile time.
 wp.set_module_options({"enable_backward": False})
 
-from roadreg.kernels.camera import CameraParams, project_cam
-
 EMPTY_KEY = wp.constant(wp.uint64(0xFFFFFFFFFFFFFFFF))
 DEPTH_UNITS_PER_M = wp.constant(10000.0)
-MAX_DEPTH_M = wp.constant(400000.0)  # 0.1 mm units must fit in 32 bits
 
 
 @wp.kernel

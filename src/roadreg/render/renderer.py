@@ -17,8 +17,8 @@ from roadreg.cloud import PointCloud
 from roadreg.device import init_warp, resolve_device
 from roadreg.errors import InputError
 from roadreg.kernels.neighbor import (
-    adaptive_radius, direct_render, front_rows, neighbor_render, neighbor_render_adaptive, window_min_cols,
-    window_min_rows,
+    MAX_RADIUS, adaptive_radius, direct_render, front_rows, neighbor_render, neighbor_render_adaptive,
+    window_min_cols, window_min_rows,
 )
 from roadreg.kernels.neighbor_tiled import BLOCK_THREADS, BLOCK_X, BLOCK_Y, TILE_RADIUS, neighbor_render_tiled
 from roadreg.kernels.zbuffer import resolve_zbuffer, set_point_values, zbuffer_points
@@ -51,10 +51,14 @@ class RenderOptions:
     def __post_init__(self) -> None:
         if self.mode not in RENDER_MODES:
             raise InputError(f"unknown render mode {self.mode!r}; expected one of {', '.join(RENDER_MODES)}")
-        if self.radius is not None and not 0 <= int(self.radius) <= 32:
-            raise InputError(f"neighbour radius must be 0..32 px, got {self.radius}")
+        if self.radius is not None and not 0 <= int(self.radius) <= MAX_RADIUS:
+            raise InputError(f"neighbour radius must be 0..{MAX_RADIUS} px, got {self.radius}")
+        if not 1 <= self.min_radius <= self.max_radius <= MAX_RADIUS:
+            raise InputError(f"need 1 <= min_radius <= max_radius <= {MAX_RADIUS}, got {self.min_radius}, {self.max_radius}")
         if not self.xi > 0:
             raise InputError(f"foreground threshold xi must be positive, got {self.xi}")
+        if not 0 < self.near < self.far <= 400_000.0:  # depth in 0.1 mm units must fit the key's 32 bits
+            raise InputError(f"need 0 < near < far <= 400000 m, got near {self.near}, far {self.far}")
         if not 0 < self.scale <= 4:
             raise InputError(f"render scale must be in (0, 4], got {self.scale}")
 
@@ -96,8 +100,9 @@ class _Buffers:
     def __init__(self, wp, width: int, height: int, device: str):
         shape = (height, width)
         self.keys = wp.empty(shape, dtype=wp.uint64, device=device)
-        # The resolved z-buffer carries a zero border for the tiled kernel; the others see the interior view.
-        pad = TILE_RADIUS
+        # The resolved z-buffer carries a zero border so that window reads need no bounds checks;
+        # the per-row kernels see the interior view.
+        pad = MAX_RADIUS
         self.padded_points = wp.zeros((height + 2 * pad, width + 2 * pad), dtype=wp.vec4, device=device)
         self.pixel_points = self.padded_points[pad:pad + height, pad:pad + width]
         self.pixel_index = wp.empty(shape, dtype=wp.int32, device=device)
@@ -209,19 +214,22 @@ class Renderer:
             self._adaptive_radius(buf, opts)
             radius = -1
             wp.launch(kernel=neighbor_render_adaptive, dim=shape,
-                      inputs=[buf.pixel_points, buf.pixel_index, buf.radius, rays, R, t, up_cam, int(opts.max_radius),
+                      inputs=[buf.padded_points, MAX_RADIUS, buf.pixel_index, buf.radius, rays, R, t, up_cam,
+                              int(opts.max_radius),
                               *shading], outputs=outputs, block_dim=SIMT_BLOCK, device=self.device)
         else:
             radius = int(opts.radius)
             if self.use_tiled and radius <= TILE_RADIUS:
                 grid = (-(-cam.height // BLOCK_Y), -(-cam.width // BLOCK_X))
                 wp.launch_tiled(kernel=neighbor_render_tiled, dim=grid,
-                                inputs=[buf.padded_points, buf.pixel_index, rays, R, t, up_cam, radius, *shading],
+                                inputs=[buf.padded_points, MAX_RADIUS, buf.pixel_index, rays, R, t, up_cam, radius,
+                                        *shading],
                                 outputs=outputs, block_dim=BLOCK_THREADS, device=self.device)
             else:
                 self._window_min(buf, radius)
                 wp.launch(kernel=neighbor_render, dim=shape,
-                          inputs=[buf.pixel_points, buf.pixel_index, buf.depth_min, rays, R, t, up_cam, radius, *shading],
+                          inputs=[buf.padded_points, MAX_RADIUS, buf.pixel_index, buf.depth_min, rays, R, t, up_cam,
+                                  radius, *shading],
                           outputs=outputs, block_dim=SIMT_BLOCK, device=self.device)
         return buf, cam, radius
 
