@@ -268,62 +268,42 @@ def surface_hit(win: Window, ray: wp.vec3, xi: float) -> Hit:
     return hit
 
 
+@wp.struct
+class ShadeParams:
+    """Per-render constants of the shading: the pose (local frame -> camera), the light, xi."""
+
+    R: wp.mat33
+    t: wp.vec3
+    up_cam: wp.vec3
+    xi: float
+    mode: int
+    depth_ref: float
+
+
+@wp.struct
+class PixelMaps:
+    """The renderer's per-pixel outputs."""
+
+    gray: wp.array2d(dtype=float)
+    depth: wp.array2d(dtype=float)
+    xyz_local: wp.array2d(dtype=wp.vec3)
+    normal_cam: wp.array2d(dtype=wp.vec3)
+    source: wp.array2d(dtype=wp.int32)
+    count: wp.array2d(dtype=wp.int32)
+
+
 @wp.func
-def pixel_value(mode: int, sw: float, sv: float, hit: Hit, ray: wp.vec3, up_cam: wp.vec3, depth_ref: float) -> float:
+def pixel_value(sp: ShadeParams, sw: float, sv: float, hit: Hit, ray: wp.vec3) -> float:
     """The pixel's gray for a shading mode, from the IDW sums or the surface normal."""
-    if mode == SHADE_VALUES:
+    if sp.mode == SHADE_VALUES:
         if sw > 0.0:
             return sv / sw
         return 0.0
-    if mode == SHADE_HEADLIGHT:
+    if sp.mode == SHADE_HEADLIGHT:
         return wp.abs(wp.dot(hit.normal, ray))
-    if mode == SHADE_SKY:
-        return wp.abs(wp.dot(hit.normal, up_cam))
-    return wp.min(1.0, depth_ref / wp.max(hit.P[2], 1.0e-6))
-
-
-@wp.func
-def store_pixel(
-    y: int,
-    x: int,
-    value: float,
-    hit: Hit,
-    R: wp.mat33,
-    t: wp.vec3,
-    best_idx: int,
-    n: float,
-    gray: wp.array2d(dtype=float),
-    depth: wp.array2d(dtype=float),
-    xyz_local: wp.array2d(dtype=wp.vec3),
-    normal_cam: wp.array2d(dtype=wp.vec3),
-    source: wp.array2d(dtype=wp.int32),
-    count: wp.array2d(dtype=wp.int32),
-):
-    gray[y, x] = value
-    depth[y, x] = hit.P[2]
-    xyz_local[y, x] = wp.transpose(R) * (hit.P - t)
-    normal_cam[y, x] = hit.normal
-    source[y, x] = best_idx
-    count[y, x] = int(n)
-
-
-@wp.func
-def store_empty(
-    y: int,
-    x: int,
-    gray: wp.array2d(dtype=float),
-    depth: wp.array2d(dtype=float),
-    xyz_local: wp.array2d(dtype=wp.vec3),
-    normal_cam: wp.array2d(dtype=wp.vec3),
-    source: wp.array2d(dtype=wp.int32),
-    count: wp.array2d(dtype=wp.int32),
-):
-    gray[y, x] = 0.0
-    depth[y, x] = 0.0
-    xyz_local[y, x] = wp.vec3(0.0, 0.0, 0.0)
-    normal_cam[y, x] = wp.vec3(0.0, 0.0, 0.0)
-    source[y, x] = -1
-    count[y, x] = 0
+    if sp.mode == SHADE_SKY:
+        return wp.abs(wp.dot(hit.normal, sp.up_cam))
+    return wp.min(1.0, sp.depth_ref / wp.max(hit.P[2], 1.0e-6))
 
 
 @wp.func
@@ -337,27 +317,26 @@ def shade_and_store(
     radius: int,
     win: Window,
     ray: wp.vec3,
-    R: wp.mat33,
-    t: wp.vec3,
-    up_cam: wp.vec3,
-    xi: float,
-    mode: int,
-    depth_ref: float,
-    gray: wp.array2d(dtype=float),
-    depth: wp.array2d(dtype=float),
-    xyz_local: wp.array2d(dtype=wp.vec3),
-    normal_cam: wp.array2d(dtype=wp.vec3),
-    source: wp.array2d(dtype=wp.int32),
-    count: wp.array2d(dtype=wp.int32),
+    sp: ShadeParams,
+    maps: PixelMaps,
 ):
     """Plane hit, IDW shading and the outputs of pixel (y, x), whose window is centred at (cy, cx) of src."""
     if win.dmin >= NO_DEPTH:
-        store_empty(y, x, gray, depth, xyz_local, normal_cam, source, count)
+        maps.gray[y, x] = 0.0
+        maps.depth[y, x] = 0.0
+        maps.xyz_local[y, x] = wp.vec3(0.0, 0.0, 0.0)
+        maps.normal_cam[y, x] = wp.vec3(0.0, 0.0, 0.0)
+        maps.source[y, x] = -1
+        maps.count[y, x] = 0
         return
-    hit = surface_hit(win, ray, xi)
-    sh = window_shading(src, cy, cx, radius, win, hit.P, xi)
-    store_pixel(y, x, pixel_value(mode, sh.sw, sh.sv, hit, ray, up_cam, depth_ref), hit, R, t,
-                pixel_index[y + sh.best_dy, x + sh.best_dx], win.n, gray, depth, xyz_local, normal_cam, source, count)
+    hit = surface_hit(win, ray, sp.xi)
+    sh = window_shading(src, cy, cx, radius, win, hit.P, sp.xi)
+    maps.gray[y, x] = pixel_value(sp, sh.sw, sh.sv, hit, ray)
+    maps.depth[y, x] = hit.P[2]
+    maps.xyz_local[y, x] = wp.transpose(sp.R) * (hit.P - sp.t)
+    maps.normal_cam[y, x] = hit.normal
+    maps.source[y, x] = pixel_index[y + sh.best_dy, x + sh.best_dx]
+    maps.count[y, x] = int(win.n)
 
 
 @wp.kernel
@@ -367,19 +346,9 @@ def neighbor_render(
     pixel_index: wp.array2d(dtype=wp.int32),
     depth_min: wp.array2d(dtype=float),
     rays: wp.array2d(dtype=wp.vec3),
-    R: wp.mat33,
-    t: wp.vec3,
-    up_cam: wp.vec3,
     radius: int,
-    xi: float,
-    mode: int,
-    depth_ref: float,
-    gray: wp.array2d(dtype=float),
-    depth: wp.array2d(dtype=float),
-    xyz_local: wp.array2d(dtype=wp.vec3),
-    normal_cam: wp.array2d(dtype=wp.vec3),
-    source: wp.array2d(dtype=wp.int32),
-    count: wp.array2d(dtype=wp.int32),
+    sp: ShadeParams,
+    maps: PixelMaps,
 ):
     """One radius everywhere; depth_min is the window minimum from the separable passes."""
     y, x = wp.tid()
@@ -388,9 +357,8 @@ def neighbor_render(
     win = Window()
     win.dmin = dmin
     if dmin < NO_DEPTH:
-        win = window_moments(padded_points, y + pad, x + pad, radius, dmin, xi, ray)
-    shade_and_store(padded_points, y + pad, x + pad, pixel_index, y, x, radius, win, ray, R, t, up_cam, xi, mode,
-                    depth_ref, gray, depth, xyz_local, normal_cam, source, count)
+        win = window_moments(padded_points, y + pad, x + pad, radius, dmin, sp.xi, ray)
+    shade_and_store(padded_points, y + pad, x + pad, pixel_index, y, x, radius, win, ray, sp, maps)
 
 
 @wp.kernel
@@ -400,19 +368,9 @@ def neighbor_render_adaptive(
     pixel_index: wp.array2d(dtype=wp.int32),
     radius_map: wp.array2d(dtype=wp.int32),
     rays: wp.array2d(dtype=wp.vec3),
-    R: wp.mat33,
-    t: wp.vec3,
-    up_cam: wp.vec3,
     max_radius: int,
-    xi: float,
-    mode: int,
-    depth_ref: float,
-    gray: wp.array2d(dtype=float),
-    depth: wp.array2d(dtype=float),
-    xyz_local: wp.array2d(dtype=wp.vec3),
-    normal_cam: wp.array2d(dtype=wp.vec3),
-    source: wp.array2d(dtype=wp.int32),
-    count: wp.array2d(dtype=wp.int32),
+    sp: ShadeParams,
+    maps: PixelMaps,
 ):
     """Each pixel's radius from radius_map, grown by one while the window holds fewer than 3
     foreground points (up to max_radius); the radius used is written back to radius_map."""
@@ -425,32 +383,26 @@ def neighbor_render_adaptive(
     win = Window()
     win.dmin = dmin
     if dmin < NO_DEPTH:
-        win = window_moments(padded_points, cy, cx, radius, dmin, xi, ray)
+        win = window_moments(padded_points, cy, cx, radius, dmin, sp.xi, ray)
         while win.n < 3.0 and radius < max_radius:
             radius += 1
-            win = window_moments(padded_points, cy, cx, radius, window_min_depth(padded_points, cy, cx, radius), xi, ray)
+            dmin = window_min_depth(padded_points, cy, cx, radius)
+            win = window_moments(padded_points, cy, cx, radius, dmin, sp.xi, ray)
     radius_map[y, x] = radius
-    shade_and_store(padded_points, cy, cx, pixel_index, y, x, radius, win, ray, R, t, up_cam, xi, mode, depth_ref,
-                    gray, depth, xyz_local, normal_cam, source, count)
+    shade_and_store(padded_points, cy, cx, pixel_index, y, x, radius, win, ray, sp, maps)
 
 
 @wp.kernel
 def direct_render(
     pixel_points: wp.array2d(dtype=wp.vec4),
     pixel_index: wp.array2d(dtype=wp.int32),
-    R: wp.mat33,
-    t: wp.vec3,
-    gray: wp.array2d(dtype=float),
-    depth: wp.array2d(dtype=float),
-    xyz_local: wp.array2d(dtype=wp.vec3),
-    source: wp.array2d(dtype=wp.int32),
+    sp: ShadeParams,
+    maps: PixelMaps,
 ):
     """Plain z-buffer projection: each pixel shows its own nearest point, nothing else."""
     y, x = wp.tid()
     pv = pixel_points[y, x]
-    P = wp.vec3(pv[0], pv[1], pv[2])
-    gray[y, x] = pv[3]
-    depth[y, x] = pv[2]
-    xyz_local[y, x] = wp.transpose(R) * (P - t)
-    source[y, x] = pixel_index[y, x]
-
+    maps.gray[y, x] = pv[3]
+    maps.depth[y, x] = pv[2]
+    maps.xyz_local[y, x] = wp.transpose(sp.R) * (wp.vec3(pv[0], pv[1], pv[2]) - sp.t)
+    maps.source[y, x] = pixel_index[y, x]

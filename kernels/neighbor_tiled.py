@@ -9,7 +9,9 @@ given the tile instead of the global image; same NumPy twin
 """
 import warp as wp
 
-from roadreg.kernels.neighbor import NO_DEPTH, Window, shade_and_store, window_min_depth, window_moments
+from roadreg.kernels.neighbor import (
+    NO_DEPTH, PixelMaps, ShadeParams, Window, shade_and_store, window_min_depth, window_moments,
+)
 
 # Forward only (no gradients are taken); fast math: the CUDA path's exp, sqrt and divisions.
 wp.set_module_options({"enable_backward": False, "fast_math": True})
@@ -29,19 +31,9 @@ def neighbor_render_tiled(
     pad: int,
     pixel_index: wp.array2d(dtype=wp.int32),
     rays: wp.array2d(dtype=wp.vec3),
-    R: wp.mat33,
-    t: wp.vec3,
-    up_cam: wp.vec3,
     radius: int,
-    xi: float,
-    mode: int,
-    depth_ref: float,
-    gray: wp.array2d(dtype=float),
-    depth: wp.array2d(dtype=float),
-    xyz_local: wp.array2d(dtype=wp.vec3),
-    normal_cam: wp.array2d(dtype=wp.vec3),
-    source: wp.array2d(dtype=wp.int32),
-    count: wp.array2d(dtype=wp.int32),
+    sp: ShadeParams,
+    maps: PixelMaps,
 ):
     by, bx, lane = wp.tid()
     tile = wp.tile_load(
@@ -63,6 +55,5 @@ def neighbor_render_tiled(
     win = Window()
     win.dmin = dmin
     if dmin < NO_DEPTH:
-        win = window_moments(tile, cy, cx, radius, dmin, xi, ray)
-    shade_and_store(tile, cy, cx, pixel_index, y, x, radius, win, ray, R, t, up_cam, xi, mode, depth_ref,
-                    gray, depth, xyz_local, normal_cam, source, count)
+        win = window_moments(tile, cy, cx, radius, dmin, sp.xi, ray)
+    shade_and_store(tile, cy, cx, pixel_index, y, x, radius, win, ray, sp, maps)

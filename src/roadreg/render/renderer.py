@@ -17,8 +17,8 @@ from roadreg.cloud import PointCloud
 from roadreg.device import init_warp, resolve_device
 from roadreg.errors import InputError
 from roadreg.kernels.neighbor import (
-    MAX_RADIUS, adaptive_radius, direct_render, front_rows, neighbor_render, neighbor_render_adaptive,
-    window_min_cols, window_min_rows,
+    MAX_RADIUS, PixelMaps, ShadeParams, adaptive_radius, direct_render, front_rows, neighbor_render,
+    neighbor_render_adaptive, window_min_cols, window_min_rows,
 )
 from roadreg.kernels.neighbor_tiled import BLOCK_THREADS, BLOCK_X, BLOCK_Y, TILE_RADIUS, neighbor_render_tiled
 from roadreg.kernels.zbuffer import resolve_zbuffer, set_point_values, zbuffer_points
@@ -116,6 +116,9 @@ class _Buffers:
         self.count = wp.empty(shape, dtype=wp.int32, device=device)
         self.occupancy = wp.empty(shape, dtype=wp.int32, device=device)
         self.radius = wp.empty(shape, dtype=wp.int32, device=device)
+        self.maps = PixelMaps()
+        self.maps.gray, self.maps.depth, self.maps.xyz_local = self.gray, self.depth, self.xyz_local
+        self.maps.normal_cam, self.maps.source, self.maps.count = self.normal, self.source, self.count
 
 
 class Renderer:
@@ -201,36 +204,34 @@ class Renderer:
                   outputs=[buf.keys], device=self.device)
         wp.launch(kernel=resolve_zbuffer, dim=shape, inputs=[buf.keys, self.points, R, t],
                   outputs=[buf.pixel_points, buf.pixel_index], device=self.device)
+        sp = ShadeParams()
+        sp.R, sp.t, sp.xi, sp.depth_ref = R, t, float(opts.xi), float(opts.depth_ref)
+        sp.up_cam = wp.vec3(*(pose.R @ np.asarray(opts.up_world, dtype=np.float64)).astype(np.float32))
+        sp.mode = SHADE_MODES[appearance]
         if opts.mode == "direct":
-            wp.launch(kernel=direct_render, dim=shape, inputs=[buf.pixel_points, buf.pixel_index, R, t],
-                      outputs=[buf.gray, buf.depth, buf.xyz_local, buf.source], device=self.device)
+            wp.launch(kernel=direct_render, dim=shape, inputs=[buf.pixel_points, buf.pixel_index, sp, buf.maps],
+                      device=self.device)
             if appearance == "depth":
                 self._depth_shade_direct(buf, opts.depth_ref)
             return buf, cam, 0
-        up_cam = wp.vec3(*(pose.R @ np.asarray(opts.up_world, dtype=np.float64)).astype(np.float32))
-        shading = [float(opts.xi), SHADE_MODES[appearance], float(opts.depth_ref)]
-        outputs = [buf.gray, buf.depth, buf.xyz_local, buf.normal, buf.source, buf.count]
         if opts.radius is None:
             self._adaptive_radius(buf, opts)
             radius = -1
             wp.launch(kernel=neighbor_render_adaptive, dim=shape,
-                      inputs=[buf.padded_points, MAX_RADIUS, buf.pixel_index, buf.radius, rays, R, t, up_cam,
-                              int(opts.max_radius),
-                              *shading], outputs=outputs, block_dim=SIMT_BLOCK, device=self.device)
+                      inputs=[buf.padded_points, MAX_RADIUS, buf.pixel_index, buf.radius, rays, int(opts.max_radius),
+                              sp, buf.maps], block_dim=SIMT_BLOCK, device=self.device)
         else:
             radius = int(opts.radius)
             if self.use_tiled and radius <= TILE_RADIUS:
                 grid = (-(-cam.height // BLOCK_Y), -(-cam.width // BLOCK_X))
                 wp.launch_tiled(kernel=neighbor_render_tiled, dim=grid,
-                                inputs=[buf.padded_points, MAX_RADIUS, buf.pixel_index, rays, R, t, up_cam, radius,
-                                        *shading],
-                                outputs=outputs, block_dim=BLOCK_THREADS, device=self.device)
+                                inputs=[buf.padded_points, MAX_RADIUS, buf.pixel_index, rays, radius, sp, buf.maps],
+                                block_dim=BLOCK_THREADS, device=self.device)
             else:
                 self._window_min(buf, radius)
                 wp.launch(kernel=neighbor_render, dim=shape,
-                          inputs=[buf.padded_points, MAX_RADIUS, buf.pixel_index, buf.depth_min, rays, R, t, up_cam,
-                                  radius, *shading],
-                          outputs=outputs, block_dim=SIMT_BLOCK, device=self.device)
+                          inputs=[buf.padded_points, MAX_RADIUS, buf.pixel_index, buf.depth_min, rays, radius, sp,
+                                  buf.maps], block_dim=SIMT_BLOCK, device=self.device)
         return buf, cam, radius
 
     def _depth_shade_direct(self, buf: _Buffers, depth_ref: float) -> None:
