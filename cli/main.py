@@ -99,5 +99,35 @@ def demo(out: str, device: str | None) -> None:
     click.echo(f"wrote {s['view']}")
 
 
+@cli.command()
+@click.option("--preset", required=True, metavar="NAME", help="intersection, straight-road, campus, parking-lot, plaza or low-texture.")
+@click.option("--seed", default=0, show_default=True, type=int, help="Same seed, same scene (byte for byte).")
+@click.option("--out", required=True, type=click.Path(file_okay=False), help="Scene folder to write.")
+@click.option("--size", default="1280x720", show_default=True, metavar="WxH", help="Photo size, up to 3840x2160.")
+@click.option("--points", default=1_000_000, show_default=True, type=int, help="Survey points.")
+@click.option("--half-extent", default=50.0, show_default=True, type=float, help="Surveyed square half side (m).")
+@click.option("--cones", default=6, show_default=True, type=int, help="Traffic cones (ground-truth points) in the photo.")
+@click.option("--no-distortion", is_flag=True, help="A camera without lens distortion.")
+@device_option
+def synth(preset, seed, out, size, points, half_extent, cones, no_distortion, device) -> None:
+    """Generate a synthetic roadside scene with exact ground truth (cloud, photo, camera, pose, cones)."""
+    from roadreg.synth import SynthOptions, make_scene
+
+    width, height = parse_size(size)
+    opts = SynthOptions(width=width, height=height, points=points, half_extent=half_extent, cones=cones,
+                        distortion=not no_distortion, device=device or "cpu")
+    paths = make_scene(preset, seed, out, opts)
+    click.echo(f"wrote {preset} seed {seed} to {out}: " + ", ".join(p.name for p in paths.values()))
+
+
+def parse_size(text: str) -> tuple[int, int]:
+    """'WxH' -> (W, H); a usage error otherwise."""
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise click.BadParameter(f"expected WxH, e.g. 1280x720, got {text!r}", param_hint="--size") from None
+    return w, h
+
+
 def main() -> None:
     cli(prog_name="roadreg")

@@ -1,4 +1,4 @@
-"""NumPy reference of roadreg.kernels (camera, zbuffer, neighbor): the twins the kernel tests compare against.
+"""NumPy reference of roadreg.kernels (camera, zbuffer, neighbor, raycast): the twins the kernel tests compare against.
 
 Written for clarity, vectorised over points or pixels, float64 throughout; the
 plane fit uses numpy.linalg.eigh rather than the kernels' closed form.
@@ -142,3 +142,32 @@ def neighbor_render(pixel_points, pixel_index, depth_min, rays, R, t, up_cam, ra
         "source": np.where(has, best_idx, -1), "count": np.where(has, n, 0).astype(np.int64),
         "use_plane": use_plane & has,
     }
+
+
+def first_hit(vertices: np.ndarray, faces: np.ndarray, origins: np.ndarray, dirs: np.ndarray,
+              max_t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Brute-force Moller-Trumbore over every face: t (N,), face (N,) (-1: none), bary (N, 2).
+
+    The hit point is u * v0 + v * v1 + (1 - u - v) * v2, Warp's mesh convention.
+    """
+    v0, v1, v2 = (np.asarray(vertices, np.float64)[np.asarray(faces)[:, k]] for k in range(3))
+    o = np.asarray(origins, np.float64)[:, None, :]
+    d = np.asarray(dirs, np.float64)[:, None, :]
+    e1, e2 = v0 - v2, v1 - v2  # barycentrics (u, v) weight v0 and v1
+    h = np.cross(d, e2)
+    det = np.einsum("nfk,fk->nf", h, e1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = 1.0 / det
+        s = o - v2
+        u = np.einsum("nfk,nfk->nf", s, h) * inv
+        q = np.cross(s, e1)
+        v = np.einsum("nfk,nfk->nf", d, q) * inv
+        t = np.einsum("fk,nfk->nf", e2, q) * inv
+    ok = (np.abs(det) > 1e-12) & (u >= 0) & (v >= 0) & (u + v <= 1) & (t >= 0) & (t < max_t)
+    t = np.where(ok, t, np.inf)
+    face = np.argmin(t, axis=1)
+    rows = np.arange(len(face))
+    hit = np.isfinite(t[rows, face])
+    bary = np.stack([u[rows, face], v[rows, face]], 1)
+    return (np.where(hit, t[rows, face], -1.0), np.where(hit, face, -1),
+            np.where(hit[:, None], bary, 0.0))

@@ -1,12 +1,13 @@
 import json
 
 import numpy as np
+import pytest
 from click.testing import CliRunner
 
 from roadreg import __version__
 from roadreg.cli.main import cli
 from roadreg.cloud import PointCloud
-from roadreg.io import write_cloud
+from roadreg.io import read_cloud, write_cloud
 
 
 def test_version_and_help():
@@ -81,3 +82,24 @@ def test_render_writes_png_and_npz(tmp_path, rng):
     missing = [str(tmp_path / "missing.json") if a.endswith("camera.json") else a for a in args]
     bad = CliRunner().invoke(cli, missing)
     assert bad.exit_code == 2 and "missing.json: no such file" in bad.output
+
+
+def test_synth_writes_the_scene_folder(tmp_path):
+    out = tmp_path / "scene"
+    result = CliRunner().invoke(cli, ["synth", "--preset", "plaza", "--seed", "2", "--out", str(out),
+                                      "--size", "320x180", "--points", "30000", "--cones", "3"])
+    assert result.exit_code == 0, result.output
+    assert sorted(p.name for p in out.iterdir()) == ["camera.json", "cloud.laz", "gt.json", "image.png", "scene.json"]
+    meta = json.loads((out / "scene.json").read_text())
+    assert meta["preset"] == "plaza" and meta["seed"] == 2 and len(meta["cones"]) == 3
+    assert len(read_cloud(out / "cloud.laz")) == 30000
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--preset", "highway"], "unknown preset 'highway'"),
+    (["--preset", "plaza", "--size", "9000x100"], "photo size"),
+])
+def test_synth_bad_options_exit_2(tmp_path, args, message):
+    result = CliRunner().invoke(cli, ["synth", "--out", str(tmp_path / "s"), *args])
+    assert result.exit_code == 2
+    assert message in result.output

@@ -27,3 +27,29 @@ def gradient_correlation(render: np.ndarray, photo: np.ndarray, valid: np.ndarra
     num = float(np.abs(rx * px + ry * py)[mask].sum())
     den = float(np.sqrt((rx * rx + ry * ry)[mask].sum() * (px * px + py * py)[mask].sum()))
     return num / den if den > 0 else 0.0
+
+
+def _local_normalise(image: np.ndarray, window_px: float) -> np.ndarray:
+    mu = cv2.GaussianBlur(image, (0, 0), window_px)
+    var = cv2.GaussianBlur(image * image, (0, 0), window_px) - mu * mu
+    return (image - mu) / np.sqrt(np.maximum(var, 1e-4))
+
+
+def local_ncc(render: np.ndarray, photo: np.ndarray, valid: np.ndarray, blur_px: float = 2.0,
+              window_px: float = 8.0) -> float:
+    """Correlation of the two images after each is normalised to zero mean, unit variance in a
+    Gaussian window of `window_px`: insensitive to the exposure, gain and shading differences
+    between a render and a photo. In [-1, 1]; valid pixels only (eroded by 2 px, holes filled
+    with the render's median first so that they add no edges).
+    """
+    if render.shape != photo.shape or valid.shape != render.shape:
+        raise ValueError(f"shapes differ: render {render.shape}, photo {photo.shape}, valid {valid.shape}")
+    mask = cv2.erode(valid.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0
+    if mask.sum() < 16:
+        return 0.0
+    filled = np.where(valid, render, np.median(render[valid])).astype(np.float32)
+    a = _local_normalise(cv2.GaussianBlur(filled, (0, 0), blur_px), window_px)[mask]
+    b = _local_normalise(cv2.GaussianBlur(np.asarray(photo, np.float32), (0, 0), blur_px), window_px)[mask]
+    a, b = a - a.mean(), b - b.mean()
+    den = float(np.sqrt((a * a).sum() * (b * b).sum()))
+    return float((a * b).sum()) / den if den > 0 else 0.0

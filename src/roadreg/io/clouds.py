@@ -53,8 +53,9 @@ def read_cloud(
     return READERS[suffix](path, crop=crop)
 
 
-def write_cloud(path: str | Path, cloud: PointCloud) -> None:
-    """Write LAS/LAZ, binary PLY or NPZ (by extension), atomically."""
+def write_cloud(path: str | Path, cloud: PointCloud, **options) -> None:
+    """Write LAS/LAZ, binary PLY or NPZ (by extension), atomically; options go to the writer
+    (LAS: scale, creation_date)."""
     path = Path(path)
     suffix = cloud_suffix(path)
     if suffix not in WRITERS:
@@ -62,4 +63,4 @@ def write_cloud(path: str | Path, cloud: PointCloud) -> None:
             f"cannot write {suffix or '(none)'!r} clouds; expected one of {', '.join(sorted(WRITERS))}", path
         )
     with atomic_path(path) as tmp:
-        WRITERS[suffix](tmp, cloud)
+        WRITERS[suffix](tmp, cloud, **options)

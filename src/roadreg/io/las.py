@@ -1,6 +1,7 @@
 """LAS/LAZ clouds through laspy (+lazrs), read by chunks with an optional crop."""
 from __future__ import annotations
 
+import datetime
 from pathlib import Path
 
 import laspy
@@ -67,8 +68,11 @@ def read_las(path: str | Path, crop: Crop | None = None, chunk_size: int = DEFAU
                         origin=None if crop is None else np.round(np.asarray(crop.centre_world, dtype=np.float64)))
 
 
-def write_las(path: str | Path, cloud: PointCloud, scale: float = 0.001, chunk_size: int = DEFAULT_CHUNK) -> None:
+def write_las(path: str | Path, cloud: PointCloud, scale: float = 0.001, chunk_size: int = DEFAULT_CHUNK,
+              creation_date: datetime.date | None = None) -> None:
     """Write LAS (or LAZ, by the .laz suffix) with `scale` m coordinate resolution, in chunks.
+
+    creation_date: the header's date (default today); fix it for byte-identical files.
 
     The path must be a temporary one when atomicity matters (io.write_cloud does that).
     """
@@ -76,6 +80,8 @@ def write_las(path: str | Path, cloud: PointCloud, scale: float = 0.001, chunk_s
     header = laspy.LasHeader(point_format=point_format, version="1.2")
     header.scales = np.array([scale, scale, scale])
     header.offsets = np.round(cloud.origin, 3)
+    if creation_date is not None:
+        header.creation_date = creation_date
     intensity = cloud.intensity
     needs_float = intensity is not None and not _fits_uint16(intensity)
     if needs_float:
