@@ -68,6 +68,7 @@ def main() -> None:
     ap.add_argument("--reps", type=int, default=20)
     ap.add_argument("--runs", type=int, default=5)
     ap.add_argument("--xi", type=float, default=0.5, help="foreground threshold (the reference's benchmark uses 0.5)")
+    ap.add_argument("--weights", default="image", choices=["image", "paper"], help="neighbor shading weights")
     ap.add_argument("--reference", type=Path, default=REFERENCE)
     ap.add_argument("--no-reference", action="store_true")
     ap.add_argument("--json", type=Path)
@@ -120,7 +121,7 @@ def main() -> None:
             z_ours = timed(our_zbuf, wp, reps, args.runs)
             z_ref = timed(ref_zbuf, wp, reps, args.runs) if ref is not None else float("nan")
             for r in (int(v) for v in args.radii.split(",")):
-                opts = RenderOptions(radius=r, xi=args.xi, appearance="intensity")
+                opts = RenderOptions(radius=r, xi=args.xi, appearance="intensity", weights=args.weights)
                 ours = timed(lambda: renderer.render_device(camera, pose, opts), wp, reps, args.runs)
                 if ref is not None:
                     def ref_full():

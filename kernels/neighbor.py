@@ -209,19 +209,32 @@ def window_moments(src: Any, cy: int, cx: int, radius: int, dmin: float, xi: flo
 
 
 @wp.func
-def window_shading(src: Any, cy: int, cx: int, radius: int, win: Window, P: wp.vec3, xi: float) -> Shading:
-    """Inverse-distance weights W_j = (xi + d_min - d_j) exp(-D_j), D_j = |P_j - P|, over the foreground."""
+def window_shading(src: Any, cy: int, cx: int, radius: int, win: Window, P: wp.vec3, normal: wp.vec3, xi: float,
+                   idw_px: float, focal: float) -> Shading:
+    """Weights over the foreground: the paper's W_j = (xi + d_min - d_j) exp(-D_j), D_j = |P_j - P| in m
+    (idw_px = 0), or W_j = exp(-D_j f / (z idw_px)) with D_j the distance within the surface (along it,
+    normal component removed) in pixels at the hit's depth z (idw_px > 0). The latter neither favours the
+    nearer points of an oblique surface nor the points that range noise lifted towards the camera (which
+    the z-buffer prefers), so texture edges stay where the surface has them."""
     sw = float(0.0)
     sv = float(0.0)
     best = float(1.0e30)
     best_dy = int(0)
     best_dx = int(0)
+    per_m = float(1.0)
+    if idw_px > 0.0:
+        per_m = focal / (wp.max(P[2], 1.0e-6) * idw_px)
     for dy in range(-radius, radius + 1):
         for dx in range(-radius, radius + 1):
             pv = src[cy + dy, cx + dx]
             if pv[2] > 0.0 and pv[2] - win.dmin <= xi:
-                dist = wp.length(wp.vec3(pv[0], pv[1], pv[2]) - P)
-                wgt = (xi + win.dmin - pv[2]) * wp.exp(-dist)
+                delta = wp.vec3(pv[0], pv[1], pv[2]) - P
+                dist = wp.length(delta)
+                wgt = float(0.0)
+                if idw_px <= 0.0:
+                    wgt = (xi + win.dmin - pv[2]) * wp.exp(-dist)
+                else:
+                    wgt = wp.exp(-wp.length(delta - normal * wp.dot(delta, normal)) * per_m)
                 sw += wgt
                 sv += wgt * pv[3]
                 if dist < best:
@@ -278,6 +291,8 @@ class ShadeParams:
     xi: float
     mode: int
     depth_ref: float
+    idw_px: float  # 0: the paper's weights; > 0: image-space inverse-distance weights of this scale (px)
+    focal: float  # px, for idw_px
 
 
 @wp.struct
@@ -330,7 +345,7 @@ def shade_and_store(
         maps.count[y, x] = 0
         return
     hit = surface_hit(win, ray, sp.xi)
-    sh = window_shading(src, cy, cx, radius, win, hit.P, sp.xi)
+    sh = window_shading(src, cy, cx, radius, win, hit.P, hit.normal, sp.xi, sp.idw_px, sp.focal)
     maps.gray[y, x] = pixel_value(sp, sh.sw, sh.sv, hit, ray)
     maps.depth[y, x] = hit.P[2]
     maps.xyz_local[y, x] = wp.transpose(sp.R) * (hit.P - sp.t)

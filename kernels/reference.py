@@ -88,7 +88,8 @@ def _window(arr: np.ndarray, radius: int, fill) -> list[np.ndarray]:
     return [padded[dy:dy + h, dx:dx + w] for dy in range(2 * radius + 1) for dx in range(2 * radius + 1)]
 
 
-def neighbor_render(pixel_points, pixel_index, depth_min, rays, R, t, up_cam, radius, xi, mode, depth_ref) -> dict:
+def neighbor_render(pixel_points, pixel_index, depth_min, rays, R, t, up_cam, radius, xi, mode, depth_ref,
+                    idw_px: float = 0.0, focal: float = 1.0) -> dict:
     """Outputs of roadreg.kernels.neighbor.neighbor_render, float64."""
     rays = np.asarray(rays, np.float64)
     has = depth_min < NO_DEPTH
@@ -121,7 +122,12 @@ def neighbor_render(pixel_points, pixel_index, depth_min, rays, R, t, up_cam, ra
     best_idx = np.full(n.shape, -1, np.int64)
     for p, f, ix in zip(pts, fg, idxs):
         dist = np.linalg.norm(p[..., :3] - P, axis=-1)
-        wgt = np.where(f, (xi + dmin - p[..., 2]) / np.exp(dist), 0.0)
+        if idw_px > 0:
+            delta = p[..., :3] - P
+            along = delta - nrm * np.einsum("...i,...i->...", delta, nrm)[..., None]
+            wgt = np.where(f, np.exp(-np.linalg.norm(along, axis=-1) * focal / (np.maximum(P[..., 2], 1e-6) * idw_px)), 0.0)
+        else:
+            wgt = np.where(f, (xi + dmin - p[..., 2]) / np.exp(dist), 0.0)
         sw += wgt
         sv += wgt * p[..., 3]
         closer = f & (dist < best)
@@ -171,3 +177,19 @@ def first_hit(vertices: np.ndarray, faces: np.ndarray, origins: np.ndarray, dirs
     bary = np.stack([u[rows, face], v[rows, face]], 1)
     return (np.where(hit, t[rows, face], -1.0), np.where(hit, face, -1),
             np.where(hit[:, None], bary, 0.0))
+
+
+def point_to_line(points: np.ndarray, R: np.ndarray, t: np.ndarray, fx: float, fy: float, cx: float, cy: float,
+                  q0: np.ndarray, normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Residuals (N,) and Jacobian (N, 6) of roadreg.kernels.edge_residual.point_to_line, float64."""
+    xc = np.asarray(points, np.float64) @ np.asarray(R, np.float64).T + t
+    z = xc[:, 2]
+    front = z >= 1e-3
+    zs = np.where(front, z, 1.0)
+    u = fx * xc[:, 0] / zs + cx
+    v = fy * xc[:, 1] / zs + cy
+    r = normal[:, 0] * (u - q0[:, 0]) + normal[:, 1] * (v - q0[:, 1])
+    g = np.stack([normal[:, 0] * fx / zs, normal[:, 1] * fy / zs,
+                  -(normal[:, 0] * fx * xc[:, 0] + normal[:, 1] * fy * xc[:, 1]) / zs**2], 1)
+    J = np.concatenate([g, np.cross(xc, g)], 1)
+    return np.where(front, r, 0.0), np.where(front[:, None], J, 0.0)

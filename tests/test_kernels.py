@@ -88,10 +88,12 @@ def test_zbuffer_and_resolve_match_twin(device, rng):
 @pytest.mark.parametrize("device", DEVICES)
 @pytest.mark.parametrize("appearance", ["rgb", "headlight", "sky", "depth"])
 @pytest.mark.parametrize("radius", [1, 3, None])
-def test_neighbor_render_matches_twin(device, rng, appearance, radius):
+@pytest.mark.parametrize("weights", ["paper", "image"])
+def test_neighbor_render_matches_twin(device, rng, appearance, radius, weights):
     cam, cloud, pose = scene(rng)
     renderer = Renderer(cloud, device=device)
-    opts = RenderOptions(radius=radius, appearance=appearance, xi=0.3)
+    opts = RenderOptions(radius=radius, appearance=appearance, xi=0.3, weights=weights)
+    idw = {"idw_px": opts.idw_px if weights == "image" else 0.0, "focal": cam.fx}
     buf, rcam, _ = renderer.render_device(cam, pose, opts)
     R = pose.R.astype(np.float32)
     t = (pose.R @ cloud.origin + pose.t).astype(np.float32)
@@ -100,7 +102,8 @@ def test_neighbor_render_matches_twin(device, rng, appearance, radius):
         rmap = buf.radius.numpy()  # the radius each pixel used, after growing past windows of < 3 points
         assert rmap.min() >= 1 and rmap.max() <= opts.max_radius
         outs = [ref.neighbor_render(pp, buf.pixel_index.numpy(), ref.window_min(pp, r), rcam.ray_map(), R, t,
-                                    pose.R @ [0, 0, 1], r, 0.3, {"rgb": 0, "headlight": 1, "sky": 2, "depth": 3}[appearance], 5.0)
+                                    pose.R @ [0, 0, 1], r, 0.3, {"rgb": 0, "headlight": 1, "sky": 2, "depth": 3}[appearance], 5.0,
+                                    **idw)
                 for r in range(1, opts.max_radius + 1)]
         want = {k: np.choose(rmap - 1, [o[k] if o[k].ndim == 2 else o[k][..., 0] for o in outs]) if outs[0][k].ndim == 2
                 else np.stack([np.choose(rmap - 1, [o[k][..., j] for o in outs]) for j in range(3)], -1)
@@ -110,7 +113,7 @@ def test_neighbor_render_matches_twin(device, rng, appearance, radius):
         if not renderer.use_tiled:  # the tiled kernel takes its window minimum in shared memory
             assert np.allclose(buf.depth_min.numpy(), dmin)
         want = ref.neighbor_render(pp, buf.pixel_index.numpy(), dmin, rcam.ray_map(), R, t, pose.R @ [0, 0, 1],
-                                   radius, 0.3, {"rgb": 0, "headlight": 1, "sky": 2, "depth": 3}[appearance], 5.0)
+                                   radius, 0.3, {"rgb": 0, "headlight": 1, "sky": 2, "depth": 3}[appearance], 5.0, **idw)
     got_count = buf.count.numpy()
     if radius is None:
         assert np.all((got_count >= 3) | (rmap == opts.max_radius) | (got_count == 0))

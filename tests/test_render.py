@@ -172,3 +172,30 @@ def test_real_view_lines_up_best_at_the_true_pose(realdata, real_renderers, case
             v[axis] = sign * np.radians(1.0)
             off.append(score(Pose(np.block([[so3_exp(v), np.zeros((3, 1))], [np.zeros((1, 3)), 1]]) @ pose.T_cam_from_world)))
     assert true > max(off), (true, off)
+
+
+def test_image_weights_keep_texture_where_the_photo_has_it():
+    """The paper's weights favour nearer points, which on an oblique road (with range noise, which the
+    z-buffer turns into a bias towards the camera) moves painted edges; image-space weights do not."""
+    import cv2
+
+    from roadreg.io.images import to_gray_float
+    from roadreg.render.fill import fill_holes
+    from roadreg.synth import SynthOptions, generate_scene
+
+    s = generate_scene("intersection", 1, SynthOptions(width=960, height=540, points=600_000, distortion=False))
+    renderer = Renderer(s.cloud, device="cpu")
+    photo = to_gray_float(s.image_bgr)
+
+    def edges(img):
+        g = cv2.GaussianBlur(img.astype(np.float32), (0, 0), 1.5)
+        return np.hypot(cv2.Sobel(g, cv2.CV_32F, 1, 0), cv2.Sobel(g, cv2.CV_32F, 0, 1))
+
+    window = cv2.createHanningWindow((960, 540), cv2.CV_32F)
+    shifts = {}
+    for weights in ("paper", "image"):
+        view = renderer.render(s.camera, s.pose, RenderOptions(weights=weights))
+        (dx, dy), _ = cv2.phaseCorrelate(edges(photo), edges(fill_holes(view.gray, view.valid)), window)
+        shifts[weights] = np.hypot(dx, dy)
+    # measured at 1280x720: paper 1.14 px, image 0.10 px
+    assert shifts["paper"] > 0.6 and shifts["image"] < 0.3

@@ -40,5 +40,5 @@ class DeviceError(RoadregError):
     """The requested compute device is not available."""
 
 
-class ModelError(RoadregError):
-    """A model file is missing or cannot be loaded."""
+class ModelError(InputError):
+    """A model file is missing or cannot be loaded (CLI exit status 2)."""

@@ -31,6 +31,7 @@ log = logging.getLogger(__name__)
 SIMT_BLOCK = 128  # neighbor kernels: 15 % faster than 256 on an H100 (benchmarks/profile_render.py)
 SHADE_MODES = {"rgb": 0, "intensity": 0, "headlight": 1, "sky": 2, "depth": 3}
 RENDER_MODES = ("neighbor", "direct")
+WEIGHTS = ("paper", "image")
 
 
 @dataclass(frozen=True)
@@ -47,6 +48,10 @@ class RenderOptions:
     target_neighbours: float = 4.0  # the adaptive radius aims at this many front-layer points per window
     depth_ref: float = 5.0  # depth shading: gray = min(1, depth_ref / depth)
     up_world: tuple[float, float, float] = (0.0, 0.0, 1.0)  # light direction of the "sky" shading
+    # shading weights: "paper" (W = (xi + d_min - d) exp(-D), D in m) or "image" (W = exp(-D_px / idw_px),
+    # D in pixels at the hit's depth), which keeps texture edges where they are on oblique surfaces
+    weights: str = "image"
+    idw_px: float = 0.5
 
     def __post_init__(self) -> None:
         if self.mode not in RENDER_MODES:
@@ -59,6 +64,10 @@ class RenderOptions:
             raise InputError(f"foreground threshold xi must be positive, got {self.xi}")
         if not 0 < self.near < self.far <= 400_000.0:  # depth in 0.1 mm units must fit the key's 32 bits
             raise InputError(f"need 0 < near < far <= 400000 m, got near {self.near}, far {self.far}")
+        if self.weights not in WEIGHTS:
+            raise InputError(f"unknown shading weights {self.weights!r}; expected one of {', '.join(WEIGHTS)}")
+        if not self.idw_px > 0:
+            raise InputError(f"idw_px must be positive, got {self.idw_px}")
         if not 0 < self.scale <= 4:
             raise InputError(f"render scale must be in (0, 4], got {self.scale}")
 
@@ -208,6 +217,8 @@ class Renderer:
         sp.R, sp.t, sp.xi, sp.depth_ref = R, t, float(opts.xi), float(opts.depth_ref)
         sp.up_cam = wp.vec3(*(pose.R @ np.asarray(opts.up_world, dtype=np.float64)).astype(np.float32))
         sp.mode = SHADE_MODES[appearance]
+        sp.idw_px = float(opts.idw_px) if opts.weights == "image" else 0.0
+        sp.focal = float(cam.fx)
         if opts.mode == "direct":
             wp.launch(kernel=direct_render, dim=shape, inputs=[buf.pixel_points, buf.pixel_index, sp, buf.maps],
                       device=self.device)

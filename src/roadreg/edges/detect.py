@@ -1,0 +1,52 @@
+"""Edge pixels that come out alike on a photo and on a rendered view: Canny with thresholds set
+from each image's own gradient statistics (no per-image tuning), optionally LSD line segments."""
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+EDGE_METHODS = ("canny", "lsd")
+
+
+def normalised(gray: np.ndarray, window_px: float = 16.0) -> np.ndarray:
+    """Local contrast normalisation to about [0, 1]: exposure and shading differences removed."""
+    g = np.asarray(gray, np.float32)
+    mu = cv2.GaussianBlur(g, (0, 0), window_px)
+    sd = np.sqrt(np.maximum(cv2.GaussianBlur(g * g, (0, 0), window_px) - mu * mu, 1e-4))
+    return np.clip(0.5 + 0.2 * (g - mu) / sd, 0.0, 1.0)
+
+
+def edge_mask(gray: np.ndarray, method: str = "canny", sigma_px: float = 1.5, keep: float = 0.12,
+              valid: np.ndarray | None = None) -> np.ndarray:
+    """(H, W) bool edge pixels of a float gray image in [0, 1].
+
+    canny: hysteresis thresholds at the (1 - keep) and (1 - 2.5 keep) quantiles of the
+    gradient magnitude, so that about the same share of strong edges survives on any image.
+    lsd: OpenCV's line segment detector, segments drawn one pixel wide.
+    valid: where the image has content (a render's mask); edges along its border are dropped.
+    """
+    img = normalised(gray)
+    if method == "lsd":
+        lines = cv2.createLineSegmentDetector(cv2.LSD_REFINE_STD).detect(np.round(img * 255).astype(np.uint8))[0]
+        mask = np.zeros(img.shape, np.uint8)
+        for x0, y0, x1, y1 in ([] if lines is None else lines.reshape(-1, 4)):
+            cv2.line(mask, (int(round(x0)), int(round(y0))), (int(round(x1)), int(round(y1))), 1, 1)
+        out = mask > 0
+    elif method == "canny":
+        blurred = cv2.GaussianBlur(img, (0, 0), sigma_px)
+        gx = cv2.Sobel(blurred, cv2.CV_32F, 1, 0)
+        gy = cv2.Sobel(blurred, cv2.CV_32F, 0, 1)
+        mag = np.hypot(gx, gy)
+        sel = mag[valid] if valid is not None else mag
+        if sel.size == 0 or not np.any(sel > 0):
+            return np.zeros(img.shape, bool)
+        high = float(np.quantile(sel, 1.0 - keep))
+        low = float(np.quantile(sel, max(0.0, 1.0 - 2.5 * keep)))
+        scale = 1000.0  # Canny takes int16 gradients: keep three decimals of the float ones
+        dx, dy = np.round(gx * scale).astype(np.int16), np.round(gy * scale).astype(np.int16)
+        out = cv2.Canny(dx, dy, low * scale, high * scale, L2gradient=True) > 0
+    else:
+        raise ValueError(f"unknown edge method {method!r}; expected one of {', '.join(EDGE_METHODS)}")
+    if valid is not None:
+        out &= cv2.erode(valid.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0
+    return out

@@ -1,0 +1,41 @@
+"""Options of the initial guess (one frozen dataclass, a comment per field)."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from roadreg.errors import InputError
+from roadreg.render import RenderOptions
+
+UP_CHOICES = ("z", "detect")
+
+
+@dataclass(frozen=True)
+class InitialGuessOptions:
+    matcher: str = "auto"  # auto | xfeat | sift (roadreg.match)
+    yaws: int = 8  # virtual cameras over 360 deg at the rough position
+    pitches_deg: tuple[float, ...] = (10.0, 22.0)  # their downward pitches
+    work_side: int = 640  # the photo and the views are matched at this longer side (px); XFeat's training scale
+    ransac_px: float = 4.0  # PnP inlier threshold at the working size (px)
+    min_inliers: int = 25  # success needs at least this many PnP inliers
+    min_spread: float = 0.06  # and their convex hull covering this fraction of the image
+    max_rmse_px: float = 3.0  # and this inlier reprojection RMS at the working size (uniform errors under the
+    # 4 px threshold give about 2.3 px; inliers crowding at the threshold mean a poor fit)
+    min_similarity: float = 0.08  # and a re-render at the pose that correlates with the photo (local NCC)
+    ambiguity: float = 0.7  # fail when a different pose gets this fraction of the best one's inliers
+    max_centre_offset_m: float = 6.0  # the pose's centre must lie this close to the rough position
+    max_roll_deg: float = 10.0  # roadside cameras hang level: more roll than this is a wrong pose
+    rounds: int = 3  # re-render at the estimate and match again, at most this often
+    candidates: int = 3  # hypotheses refined by re-rendering
+    score_search: bool = True  # if matching the 8 yaws fails: score many low-resolution renders instead
+    up: str = "z"  # z (world +z) or detect (ground plane fit around the rough position)
+    render: RenderOptions = field(default_factory=RenderOptions)  # how views are rendered
+
+    def __post_init__(self) -> None:
+        if self.yaws < 1 or not self.pitches_deg:
+            raise InputError(f"need at least one yaw and one pitch, got {self.yaws} yaws, pitches {self.pitches_deg}")
+        if self.up not in UP_CHOICES:
+            raise InputError(f"unknown up axis {self.up!r}; expected one of {', '.join(UP_CHOICES)}")
+        if not 64 <= self.work_side <= 4096:
+            raise InputError(f"work_side must be in [64, 4096] px, got {self.work_side}")
+        if self.min_inliers < 6:
+            raise InputError(f"min_inliers must be >= 6 (PnP needs them), got {self.min_inliers}")

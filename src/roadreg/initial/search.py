@@ -1,0 +1,189 @@
+"""The initial guess: virtual cameras at the rough position, matching, PnP, re-rendering, verification."""
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from roadreg.camera import Camera
+from roadreg.initial.options import InitialGuessOptions
+from roadreg.initial.pnp import PnPResult, correspondences, solve_pnp
+from roadreg.initial.up import detect_up
+from roadreg.match import make_matcher
+from roadreg.pose import Pose
+from roadreg.render import Renderer
+from roadreg.render.fill import fill_holes
+from roadreg.similarity import local_ncc
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class Candidate:
+    pnp: PnPResult
+    similarity: float  # local NCC of the view rendered at pnp.pose with the photo
+    source: str  # which hypothesis it came from, for the log
+
+
+@dataclass(frozen=True)
+class InitialGuess:
+    success: bool
+    reason: str | None  # why it failed, one sentence; None on success
+    pose: Pose | None  # T_cam_from_world; None on failure
+    inliers: int = 0
+    spread: float = 0.0
+    rmse_px: float = float("inf")  # at the working size
+    similarity: float = 0.0
+    up_world: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    strategy: str = ""  # "yaw-sweep" or "score-search"
+    timings_s: dict = field(default_factory=dict)
+    tried: int = 0  # views rendered and matched
+    rejected_pose: Pose | None = None  # on failure, the best pose that did not pass: diagnostics only, never a result
+
+
+class _Context:
+    """What every hypothesis needs: the working camera and photo, matcher, photo features, renderer."""
+
+    def __init__(self, renderer: Renderer, camera: Camera, photo_gray: np.ndarray, opts: InitialGuessOptions):
+        scale = min(1.0, opts.work_side / max(camera.width, camera.height))
+        self.camera = camera.scaled(scale) if scale < 1.0 else camera
+        self.photo = cv2.resize(photo_gray.astype(np.float32), self.camera.size, interpolation=cv2.INTER_AREA) \
+            if scale < 1.0 else photo_gray.astype(np.float32)
+        self.renderer = renderer
+        self.opts = opts
+        self.matcher = make_matcher(opts.matcher)
+        self.photo_features = self.matcher.features(self.photo)
+        self.tried = 0
+
+    def evaluate(self, pose: Pose, source: str) -> Candidate:
+        """Render at `pose`, match to the photo, solve PnP; the similarity is that of the render at the result."""
+        view = self.renderer.render(self.camera, pose, self.opts.render)
+        self.tried += 1
+        feats = self.matcher.features(fill_holes(view.gray, view.valid), view.valid)
+        matches = self.matcher.match(self.photo_features, feats)
+        uv, xyz = correspondences(self.photo_features, feats, matches, view)
+        pnp = solve_pnp(uv, xyz, self.camera, self.renderer.cloud.origin, self.opts.ransac_px)
+        return Candidate(pnp, 0.0, source)
+
+    def similarity(self, pose: Pose) -> float:
+        view = self.renderer.render(self.camera, pose, self.opts.render)
+        return local_ncc(view.gray, self.photo, view.valid)
+
+    def polish(self, cand: Candidate) -> Candidate:
+        """Re-render at the estimate and match again while the inlier count grows (the paper's second pass)."""
+        for k in range(self.opts.rounds):
+            nxt = self.evaluate(cand.pnp.pose, f"{cand.source}/round{k + 1}")
+            if not nxt.pnp.success or nxt.pnp.inliers <= cand.pnp.inliers:
+                break
+            cand = nxt
+        return Candidate(cand.pnp, self.similarity(cand.pnp.pose), cand.source)
+
+
+def _plausible(pnp: PnPResult, position: np.ndarray, up: np.ndarray, opts: InitialGuessOptions) -> str | None:
+    """Why a PnP pose cannot be the camera (None if it can)."""
+    if not pnp.success:
+        return pnp.reason
+    offset = float(np.linalg.norm(pnp.pose.centre_world - position))
+    if offset > opts.max_centre_offset_m:
+        return f"the PnP camera centre is {offset:.1f} m from the rough position (more than {opts.max_centre_offset_m} m)"
+    _, _, roll = pnp.pose.heading(up)
+    if abs(roll) > opts.max_roll_deg:
+        return f"the PnP pose has {roll:.0f} deg of roll (roadside cameras hang level)"
+    return None
+
+
+def _verdict(c: Candidate, opts: InitialGuessOptions) -> str | None:
+    p = c.pnp
+    if p.inliers < opts.min_inliers:
+        return f"only {p.inliers} PnP inliers (need {opts.min_inliers})"
+    if p.spread < opts.min_spread:
+        return f"the inliers cover {p.spread:.1%} of the image (need {opts.min_spread:.0%})"
+    if p.rmse_px > opts.max_rmse_px:
+        return f"inlier reprojection RMS {p.rmse_px:.1f} px (allowed {opts.max_rmse_px})"
+    if c.similarity < opts.min_similarity:
+        return f"the view rendered at the pose does not resemble the photo (local NCC {c.similarity:.2f})"
+    return None
+
+
+def _differs(a: Pose, b: Pose) -> bool:
+    return a.rotation_error_deg(b) > 5.0 or a.centre_error_m(b) > 2.0
+
+
+def _hypotheses(position: np.ndarray, up: np.ndarray, yaws: np.ndarray, pitches) -> list[tuple[Pose, str]]:
+    return [(Pose.from_heading(position, float(y), float(p), 0.0, up), f"yaw {y:.0f} pitch {p:.0f}")
+            for y in yaws for p in pitches]
+
+
+def _score_search(ctx: _Context, position: np.ndarray, up: np.ndarray) -> list[tuple[Pose, str]]:
+    """The few headings (of 36 x 6) whose low-resolution renders correlate best with the photo."""
+    cam = ctx.camera.scaled(min(1.0, 240.0 / max(ctx.camera.size)))
+    photo = cv2.resize(ctx.photo, cam.size, interpolation=cv2.INTER_AREA)
+    poses = _hypotheses(position, up, np.arange(0.0, 360.0, 10.0), (5.0, 10.0, 15.0, 20.0, 25.0, 30.0))
+    scores = []
+    for (pose, _), view in zip(poses, ctx.renderer.render_many(cam, [p for p, _ in poses], ctx.opts.render)):
+        scores.append(local_ncc(view.gray, photo, view.valid, blur_px=1.0, window_px=4.0))
+    best = np.argsort(scores)[::-1][: ctx.opts.candidates]
+    return [(poses[i][0], f"score-search {poses[i][1]} (NCC {scores[i]:.2f})") for i in best]
+
+
+def initial_guess(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, position_world: np.ndarray,
+                  options: InitialGuessOptions | None = None) -> InitialGuess:
+    """A camera pose from a rough position (world frame) and the photo (H, W) float gray in [0, 1].
+
+    Succeeds only when the evidence holds: enough well-spread PnP inliers with a small reprojection
+    error, a re-render that resembles the photo, a level camera near the position, and no second,
+    different pose nearly as well supported.
+    """
+    opts = options or InitialGuessOptions()
+    t0 = time.perf_counter()
+    position = np.asarray(position_world, np.float64)
+    up = np.array([0.0, 0.0, 1.0]) if opts.up == "z" else detect_up(renderer.cloud, position)
+    ctx = _Context(renderer, camera, photo_gray, opts)
+    yaws = np.arange(opts.yaws) * 360.0 / opts.yaws
+    strategy = "yaw-sweep"
+    firsts = [ctx.evaluate(p, name) for p, name in _hypotheses(position, up, yaws, opts.pitches_deg)]
+    result = _choose(ctx, firsts, position, up)
+    if not result[0] and opts.score_search:
+        strategy = "score-search"
+        seeds = [ctx.evaluate(p, name) for p, name in _score_search(ctx, position, up)]
+        result = _choose(ctx, firsts + seeds, position, up)
+    ok, reason, best = result
+    timings = {"initial_guess": time.perf_counter() - t0}
+    common = dict(up_world=tuple(float(v) for v in up), strategy=strategy, timings_s=timings, tried=ctx.tried)
+    if best is None:
+        return InitialGuess(False, reason, None, **common)
+    p = best.pnp
+    log.info("initial guess (%s, %d views): %s, %d inliers, spread %.2f, RMS %.2f px, NCC %.2f", strategy, ctx.tried,
+             "accepted" if ok else f"rejected: {reason}", p.inliers, p.spread, p.rmse_px, best.similarity)
+    return InitialGuess(ok, reason, p.pose if ok else None, p.inliers, p.spread, p.rmse_px, best.similarity, **common,
+                        rejected_pose=None if ok else p.pose)
+
+
+def _choose(ctx: _Context, cands: list[Candidate], position: np.ndarray, up: np.ndarray):
+    """(success, reason, best candidate): polish the most supported plausible hypotheses, then verify."""
+    opts = ctx.opts
+    plausible = [c for c in cands if _plausible(c.pnp, position, up, opts) is None]
+    if not plausible:
+        reasons = [r for r in (_plausible(c.pnp, position, up, opts) for c in cands) if r]
+        return False, "no rendered view matched the photo well enough for a pose: " + (reasons[0] if reasons else "no matches"), None
+    plausible.sort(key=lambda c: c.pnp.inliers, reverse=True)
+    polished = []
+    for c in plausible[: opts.candidates]:
+        p = ctx.polish(c)
+        if _plausible(p.pnp, position, up, opts) is None:
+            polished.append(p)
+    if not polished:
+        return False, "re-rendering at the best estimates did not keep a plausible pose", None
+    polished.sort(key=lambda c: (_verdict(c, opts) is None, c.pnp.inliers * max(c.similarity, 0.0)), reverse=True)
+    best = polished[0]
+    reason = _verdict(best, opts)
+    if reason is not None:
+        return False, reason, best
+    rivals = [c for c in polished[1:] if _differs(c.pnp.pose, best.pnp.pose) and _verdict(c, opts) is None]
+    if rivals and rivals[0].pnp.inliers >= opts.ambiguity * best.pnp.inliers:
+        return False, (f"ambiguous: two different poses are supported by {best.pnp.inliers} and "
+                       f"{rivals[0].pnp.inliers} inliers"), best
+    return True, None, best

@@ -1,0 +1,36 @@
+"""Options of the line-feature refinement (one frozen dataclass, a comment per field)."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from roadreg.edges import EDGE_METHODS
+from roadreg.errors import InputError
+from roadreg.render import RenderOptions
+
+
+@dataclass(frozen=True)
+class RefineOptions:
+    # coarse to fine: (image scale, association radius in px at that scale); each level re-renders
+    # and re-lifts the edges; the coarse levels see few, strong edges, so nearest-edge association holds
+    levels: tuple[tuple[float, float], ...] = ((0.25, 6.0), (0.5, 5.0), (1.0, 4.0), (1.0, 2.5))
+    rounds: int = 5  # re-associations per level at most (stops earlier when the pose stops moving)
+    max_normal_angle_deg: float = 25.0  # a photo edge must run within this of the rendered edge's direction
+    max_samples: int = 5000  # 3D edge samples lifted from the rendered view
+    loss: str = "cauchy"  # scipy least_squares robust loss
+    f_scale_px: float = 1.0  # its soft inlier scale (px)
+    inlier_px: float = 2.0  # residuals under this count as inliers in the report
+    edges: str = "canny"  # photo and view edge extractor (roadreg.edges)
+    geometric_edges: bool = False  # also depth steps and normal creases of the render (noisy on sparse renders)
+    work_side: int = 1280  # refine at this longer image side at most (px)
+    converged_deg: float = 0.002  # a round that moves the pose less than this (and converged_m) ends a stage
+    converged_m: float = 0.001
+    min_samples: int = 50  # fewer associated samples than this: refinement fails
+    render: RenderOptions = field(default_factory=RenderOptions)
+
+    def __post_init__(self) -> None:
+        if self.edges not in EDGE_METHODS:
+            raise InputError(f"unknown edge extractor {self.edges!r}; expected one of {', '.join(EDGE_METHODS)}")
+        if not self.levels or any(not (0 < sc <= 1 and r > 0) for sc, r in self.levels):
+            raise InputError(f"levels must be (scale in (0, 1], radius > 0) pairs, got {self.levels}")
+        if self.loss not in ("linear", "huber", "soft_l1", "cauchy", "arctan"):
+            raise InputError(f"unknown loss {self.loss!r}")

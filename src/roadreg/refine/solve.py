@@ -1,0 +1,141 @@
+"""Line-feature refinement: photo edges vs 3D edges of the rendered view, point-to-line residuals,
+SciPy least_squares with the Warp-computed analytic Jacobian, re-associating coarse to fine."""
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+from scipy.optimize import least_squares
+
+from roadreg.camera import Camera
+from roadreg.edges import EdgeField, edge_mask, sample_edges, view_edge_mask
+from roadreg.pose import Pose, rotation_angle_deg, se3_exp
+from roadreg.refine.options import RefineOptions
+from roadreg.refine.residuals import EdgeResiduals
+from roadreg.render import Renderer
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class Refinement:
+    success: bool
+    reason: str | None
+    pose: Pose | None  # T_cam_from_world; None on failure
+    rms_px: float = float("inf")  # RMS of the inlier residuals at the working size
+    inlier_fraction: float = 0.0  # of the associated samples at the finest radius
+    samples: int = 0  # associated edge samples at the end
+    sigma_rot_deg: float = float("inf")  # 1-sigma rotation uncertainty from J^T J (largest axis)
+    sigma_trans_m: float = float("inf")  # 1-sigma camera-centre uncertainty (largest axis)
+    work_scale: float = 1.0  # working image size / camera size
+    timings_s: dict = field(default_factory=dict)
+
+
+def _working_view(camera: Camera, photo_gray: np.ndarray, work_side: int) -> tuple[Camera, np.ndarray]:
+    """The undistorted pinhole camera (scaled to work_side) and the photo seen by it."""
+    photo = np.asarray(photo_gray, np.float32)
+    if camera.is_distorted:
+        photo, camera = camera.undistort_image(photo)
+    scale = min(1.0, work_side / max(camera.width, camera.height))
+    if scale < 1.0:
+        camera = camera.scaled(scale)
+        photo = cv2.resize(photo, camera.size, interpolation=cv2.INTER_AREA)
+    return camera, photo
+
+
+def _moved(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
+    ca = -a[:3, :3].T @ a[:3, 3]
+    cb = -b[:3, :3].T @ b[:3, 3]
+    return rotation_angle_deg(a[:3, :3], b[:3, :3]), float(np.linalg.norm(ca - cb))
+
+
+def refine(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, initial: Pose,
+           options: RefineOptions | None = None) -> Refinement:
+    """Refine `initial` (T_cam_from_world) so that the cloud's 3D edges fall on the photo's edges.
+
+    photo_gray: (H, W) float in [0, 1], the camera's own (possibly distorted) image. The work is
+    done on the undistorted image (a pinhole camera), which is exact and keeps the residuals simple.
+    """
+    opts = options or RefineOptions()
+    t0 = time.perf_counter()
+    cam_full, photo_full = _working_view(camera, photo_gray, opts.work_side)
+    T = initial.T_cam_from_world.copy()
+    cos_max = np.cos(np.radians(opts.max_normal_angle_deg))
+    level_cache: dict[float, tuple[Camera, EdgeField]] = {}
+
+    def level(scale: float) -> tuple[Camera, EdgeField]:
+        if scale not in level_cache:
+            cam = cam_full.scaled(scale) if scale < 1.0 else cam_full
+            photo = cv2.resize(photo_full, cam.size, interpolation=cv2.INTER_AREA) if scale < 1.0 else photo_full
+            level_cache[scale] = (cam, EdgeField.from_mask(edge_mask(photo, opts.edges)))
+        return level_cache[scale]
+
+    def lift(cam: Camera, T_now: np.ndarray) -> tuple[EdgeResiduals, np.ndarray]:
+        view = renderer.render(cam, Pose(T_now), opts.render)
+        mask = view_edge_mask(view, opts.edges, opts.geometric_edges)
+        xyz, uv = sample_edges(view, mask, opts.max_samples)
+        _, normal, _, _ = EdgeField.from_mask(mask).lookup(uv)
+        return EdgeResiduals(xyz, cam, Pose(T_now).centre_world, renderer.device), normal
+
+    def associate(res: EdgeResiduals, view_normal: np.ndarray, field_: EdgeField, T_now: np.ndarray, radius: float) -> int:
+        uv, front = res.project(T_now)
+        q0, n, dist, straight = field_.lookup(uv)
+        aligned = np.abs(np.einsum("ij,ij->i", n, view_normal)) > cos_max
+        active = front & (dist <= radius) & (straight > 0.6) & aligned
+        res.set_lines(q0, n, active)
+        return int(active.sum())
+
+    def failed(reason: str, **kw) -> Refinement:
+        return Refinement(False, reason, None, timings_s={"refine": time.perf_counter() - t0}, **kw)
+
+    for scale, radius in opts.levels:
+        cam, field_ = level(scale)
+        res, view_normal = lift(cam, T)
+        if res.n < opts.min_samples:
+            return failed(f"the rendered view has only {res.n} edge samples (need {opts.min_samples})")
+        for _ in range(opts.rounds):
+            if associate(res, view_normal, field_, T, radius) < opts.min_samples:
+                return failed(f"fewer than {opts.min_samples} rendered edges lie within {radius:.0f} px of a photo "
+                              f"edge at scale {scale}: the pose is too far off or the images share no edges")
+            T_start = T
+            sol = least_squares(lambda d, T0=T_start: res.evaluate(d, T0)[0], np.zeros(6),
+                                jac=lambda d, T0=T_start: res.evaluate(d, T0)[1], loss=opts.loss,
+                                f_scale=max(opts.f_scale_px, radius / 3.0), method="trf", x_scale="jac", max_nfev=30)
+            T = se3_exp(sol.x) @ T_start
+            d_rot, d_pos = _moved(T, T_start)
+            log.debug("scale %.2f radius %.1f px: %d samples, moved %.4f deg %.4f m", scale, radius,
+                      int(res.active.sum()), d_rot, d_pos)
+            if d_rot < opts.converged_deg and d_pos < opts.converged_m:
+                break
+    n_active = associate(res, view_normal, field_, T, opts.levels[-1][1])
+    r, J = res.evaluate(np.zeros(6), T)
+    inl = np.abs(r) < opts.inlier_px
+    if inl.sum() < max(opts.min_samples, 7):
+        return failed(f"only {int(inl.sum())} edge samples fit the photo within {opts.inlier_px} px", samples=n_active)
+    rms = float(np.sqrt(np.mean(r[inl] ** 2)))
+    sigma2 = float(np.sum(r[inl] ** 2) / max(int(inl.sum()) - 6, 1))
+    sigma_r, sigma_t = _sigmas(sigma2, J[inl])
+    frac = float(inl.mean())
+    timings = {"refine": time.perf_counter() - t0}
+    log.info("refine: %d samples, %.0f%% inliers, RMS %.2f px, 1-sigma %.3f deg %.3f m, %.1f s",
+             n_active, 100 * frac, rms, sigma_r, sigma_t, timings["refine"])
+    return Refinement(True, None, Pose(T), rms, frac, n_active, sigma_r, sigma_t, cam.width / camera.width, timings)
+
+
+def _sigmas(sigma2: float, J: np.ndarray) -> tuple[float, float]:
+    """1-sigma rotation (deg) and camera-centre (m) uncertainty, largest axis, from sigma^2 (J^T J)^-1.
+
+    Under T <- exp(rho, phi) T the centre moves by -R^T rho, so its covariance has the rho block's eigenvalues.
+    """
+    try:
+        cov = sigma2 * np.linalg.inv(J.T @ J)
+    except np.linalg.LinAlgError:
+        return float("inf"), float("inf")
+    if not np.all(np.isfinite(cov)):
+        return float("inf"), float("inf")
+    sigma_t = float(np.sqrt(max(np.max(np.linalg.eigvalsh(cov[:3, :3])), 0.0)))
+    sigma_r = float(np.degrees(np.sqrt(max(np.max(np.linalg.eigvalsh(cov[3:, 3:])), 0.0))))
+    return sigma_r, sigma_t

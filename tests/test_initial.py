@@ -1,0 +1,85 @@
+"""Initial guess: PnP and up-axis detection on exact synthetic data, then whole guesses on synthetic scenes."""
+import numpy as np
+import pytest
+
+from roadreg.camera import Camera
+from roadreg.cloud import PointCloud
+from roadreg.errors import InputError
+from roadreg.initial import InitialGuessOptions, detect_up, initial_guess
+from roadreg.initial.pnp import solve_pnp
+from roadreg.io.images import to_gray_float
+from roadreg.pose import Pose
+from roadreg.render import Renderer
+from roadreg.synth import SynthOptions, generate_scene
+
+ORIGIN = np.array([445123.0, 4421456.0, 37.0])
+
+
+def test_pnp_recovers_a_pose_through_outliers_at_utm_coordinates(rng):
+    camera = Camera(1280, 720, [[900.0, 0, 640.2], [0, 901.0, 359.6], [0, 0, 1]], [-0.12, 0.03, 0.0005, -0.0004, 0.0])
+    truth = Pose.from_heading(ORIGIN + [3.0, -2.0, 8.0], 37.0, 18.0, 0.4)
+    # points 5-60 m in front of the camera, seen in the image
+    uv = rng.uniform([0, 0], [1280, 720], (300, 2))
+    depth = rng.uniform(5.0, 60.0, 300)
+    rays = camera.unproject(uv)
+    xyz_world = (rays * (depth / rays[:, 2])[:, None] - truth.t) @ truth.R
+    noisy = uv + rng.normal(0, 0.5, uv.shape)
+    outliers = rng.random(300) < 0.4
+    noisy[outliers] = rng.uniform([0, 0], [1280, 720], (outliers.sum(), 2))
+    res = solve_pnp(noisy, xyz_world, camera, ORIGIN, threshold_px=3.0)
+    assert res.success
+    assert res.pose.rotation_error_deg(truth) < 0.05 and res.pose.centre_error_m(truth) < 0.05
+    assert abs(res.inliers - (~outliers).sum()) <= 0.05 * (~outliers).sum() + 5
+    assert res.rmse_px < 1.0 and res.spread > 0.5
+
+
+def test_pnp_fails_with_too_few_points():
+    res = solve_pnp(np.zeros((4, 2)), np.zeros((4, 3)), Camera(64, 48, [[50.0, 0, 32], [0, 50, 24], [0, 0, 1]]),
+                    np.zeros(3), 3.0)
+    assert not res.success and "PnP needs 6" in res.reason and res.pose is None
+
+
+def test_detect_up_finds_a_tilted_ground(rng):
+    normal = np.array([np.sin(np.radians(4.0)), 0.0, np.cos(np.radians(4.0))])
+    e1 = np.cross(normal, [0, 1.0, 0])
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(normal, e1)
+    ab = rng.uniform(-25, 25, (40_000, 2))
+    ground = ab[:, :1] * e1 + ab[:, 1:] * e2 + rng.normal(0, 0.02, (40_000, 1)) * normal
+    clutter = rng.uniform([-25, -25, 0], [25, 25, 10], (8_000, 3))  # walls, trees, cars
+    cloud = PointCloud.from_world(np.concatenate([ground, clutter]) + ORIGIN)
+    up = detect_up(cloud, ORIGIN + 6.0 * normal)
+    assert np.degrees(np.arccos(np.clip(up @ normal, -1, 1))) < 0.5
+    with pytest.raises(InputError, match="cannot find the ground"):
+        detect_up(cloud, ORIGIN + [500.0, 0, 0])
+
+
+@pytest.fixture(scope="module")
+def scene_guess():
+    def run(preset: str, seed: int):
+        s = generate_scene(preset, seed, SynthOptions(width=960, height=540, points=600_000))
+        g = initial_guess(Renderer(s.cloud, device="cpu"), s.camera, to_gray_float(s.image_bgr), s.rough_position_world,
+                          InitialGuessOptions())
+        return s, g
+    return run
+
+
+@pytest.mark.parametrize("preset", ["intersection", "straight-road"])
+def test_initial_guess_on_synthetic_scenes(scene_guess, preset):
+    s, g = scene_guess(preset, 1)
+    assert g.success, g.reason
+    assert g.pose.rotation_error_deg(s.pose) < 2.0 and g.pose.centre_error_m(s.pose) < 1.0
+    assert g.inliers >= 25 and g.reason is None
+
+
+def test_low_texture_fails_with_a_reason(scene_guess):
+    s, g = scene_guess("low-texture", 1)
+    assert not g.success and g.pose is None
+    assert isinstance(g.reason, str) and len(g.reason) > 10
+
+
+def test_options_are_checked():
+    with pytest.raises(InputError, match="unknown up axis"):
+        InitialGuessOptions(up="y")
+    with pytest.raises(InputError, match="min_inliers"):
+        InitialGuessOptions(min_inliers=3)

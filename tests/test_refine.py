@@ -1,0 +1,128 @@
+"""Refinement: residual kernel vs its twin, analytic vs numeric Jacobian, the edge field, and convergence
+when the photo's edges are the cloud's own (the machinery, free of any modality gap)."""
+import numpy as np
+import pytest
+
+from conftest import warp_devices
+from roadreg.edges import EdgeField
+from roadreg.errors import InputError
+from roadreg.kernels import reference as ref
+from roadreg.pose import Pose, se3_exp
+from roadreg.refine import RefineOptions, refine
+from roadreg.refine.residuals import EdgeResiduals
+from roadreg.render import Renderer
+from roadreg.render.fill import fill_holes
+from roadreg.synth import SynthOptions, generate_scene
+
+K = np.array([[820.0, 0.0, 639.5], [0.0, 818.0, 359.5], [0.0, 0.0, 1.0]])
+
+
+def _problem(rng, n=2000):
+    pts = rng.uniform([-15, -8, 4], [15, 8, 60], (n, 3))
+    q0 = rng.uniform([0, 0], [1280, 720], (n, 2))
+    a = rng.uniform(0, 2 * np.pi, n)
+    return pts, q0, np.stack([np.cos(a), np.sin(a)], 1)
+
+
+@pytest.mark.parametrize("device", warp_devices())
+def test_point_to_line_kernel_matches_twin(device, rng):
+    import warp as wp
+
+    from roadreg.kernels.edge_residual import point_to_line
+
+    pts, q0, nrm = _problem(rng)
+    R = se3_exp(np.r_[0, 0, 0, 0.1, -0.2, 0.05])[:3, :3]
+    t = np.array([0.3, -0.2, 1.0])
+    res = wp.zeros(len(pts), dtype=float, device=device)
+    jac = wp.zeros((len(pts), 6), dtype=float, device=device)
+    wp.launch(kernel=point_to_line, dim=len(pts),
+              inputs=[wp.array(pts.astype(np.float32), dtype=wp.vec3, device=device), wp.mat33(*R.astype(np.float32).ravel()),
+                      wp.vec3(*t.astype(np.float32)), K[0, 0], K[1, 1], K[0, 2], K[1, 2],
+                      wp.array(q0.astype(np.float32), dtype=wp.vec2, device=device),
+                      wp.array(nrm.astype(np.float32), dtype=wp.vec2, device=device)],
+              outputs=[res, jac], device=device)
+    r_ref, J_ref = ref.point_to_line(pts.astype(np.float32), R.astype(np.float32), t.astype(np.float32),
+                                     K[0, 0], K[1, 1], K[0, 2], K[1, 2], q0.astype(np.float32), nrm.astype(np.float32))
+    # float32 kernel at |p - q0| up to ~1500 px: 1e-3 px; the Jacobian relative to its own scale: 1e-5
+    assert np.abs(res.numpy() - r_ref).max() < 1e-3
+    assert np.abs(jac.numpy() - J_ref).max() < 1e-5 * np.abs(J_ref).max()
+
+
+def test_analytic_jacobian_matches_finite_differences(rng):
+    pts, q0, nrm = _problem(rng, 300)
+    T = se3_exp(np.r_[0.2, -0.1, 0.5, 0.05, 0.1, -0.02])
+
+    def residual(delta):
+        Td = se3_exp(delta) @ T
+        return ref.point_to_line(pts, Td[:3, :3], Td[:3, 3], K[0, 0], K[1, 1], K[0, 2], K[1, 2], q0, nrm)[0]
+
+    _, J = ref.point_to_line(pts, T[:3, :3], T[:3, 3], K[0, 0], K[1, 1], K[0, 2], K[1, 2], q0, nrm)
+    h = 1e-6
+    num = np.stack([(residual(h * e) - residual(-h * e)) / (2 * h) for e in np.eye(6)], 1)
+    assert np.abs(num - J).max() < 1e-5 * np.abs(J).max()
+
+
+def test_edge_field_fits_lines_and_finds_nearest_edges():
+    mask = np.zeros((120, 160), bool)
+    u = np.arange(20, 140)
+    v = np.round(30 + 0.25 * (u - 20)).astype(int)  # a line of slope 1/4
+    mask[v, u] = True
+    field = EdgeField.from_mask(mask)
+    q0, n, dist, straight = field.lookup(np.array([[80.0, 60.0], [80.0, 45.0], [500.0, 10.0]]))
+    true_n = np.array([-0.25, 1.0]) / np.hypot(0.25, 1.0)
+    assert abs(abs(n[0] @ true_n) - 1.0) < 1e-3 and straight[0] > 0.95
+    # the point (80, 60) lies 15 px below the line at u = 80 (v = 45): distance along the normal ~ 14.55
+    assert abs(abs((np.array([80.0, 60.0]) - q0[0]) @ n[0]) - 15.0 / np.hypot(0.25, 1.0)) < 0.5
+    assert dist[1] < 1.01 and np.isinf(dist[2])
+
+
+def test_residuals_object_agrees_with_the_twin(rng):
+    pts, q0, nrm = _problem(rng, 500)
+    origin = np.array([445000.0, 4420000.0, 30.0])
+    camera = type("Cam", (), {"K": K})()
+    res = EdgeResiduals(pts + origin, camera, origin)
+    res.set_lines(q0, nrm, np.ones(len(pts), bool))
+    T = Pose.from_heading(origin + [0, 0, 0.0], 90.0, 0.0).T_cam_from_world
+    Rl, tl = res.local_pose(T)
+    r, J = res.evaluate(np.zeros(6), T)
+    r_ref, J_ref = ref.point_to_line(pts, Rl, tl, K[0, 0], K[1, 1], K[0, 2], K[1, 2], q0, nrm)
+    far = (pts @ Rl.T + tl)[:, 2] > 1.0  # float32 samples within 1 m of the image plane amplify rounding
+    assert far.sum() > 100
+    # float32: 1e-6 relative to each residual (some project far outside the image), plus 1e-3 px
+    assert np.all((np.abs(r - r_ref) < 1e-3 + 1e-6 * np.abs(r_ref))[far])
+    assert np.abs(J - J_ref)[far].max() < 1e-4 * np.abs(J_ref[far]).max()
+
+
+@pytest.fixture(scope="module")
+def self_scene():
+    s = generate_scene("intersection", 1, SynthOptions(width=960, height=540, points=600_000, distortion=False))
+    renderer = Renderer(s.cloud, device="cpu")
+    view = renderer.render(s.camera, s.pose)
+    return s, renderer, fill_holes(view.gray, view.valid)
+
+
+def test_refine_converges_when_the_photo_shows_the_cloud_itself(self_scene):
+    s, renderer, photo = self_scene
+    start = s.pose.perturbed(np.r_[0.0, 0.0, 0.0, np.radians(1.0) * np.array([0.6, 0.0, 0.8])])
+    T = start.T_world_from_cam.copy()
+    T[:3, 3] += [0.15, -0.1, 0.05]
+    start = Pose(np.linalg.inv(T))
+    out = refine(renderer, s.camera, photo, start)
+    assert out.success, out.reason
+    # from 1 deg / 0.19 m: measured 0.03 deg / 0.01 m
+    assert out.pose.rotation_error_deg(s.pose) < 0.15 and out.pose.centre_error_m(s.pose) < 0.05
+    assert out.rms_px < 1.5 and out.inlier_fraction > 0.6 and out.sigma_rot_deg < 0.1
+
+
+def test_refine_fails_with_a_reason_when_nothing_lines_up(self_scene):
+    s, renderer, _ = self_scene
+    blank = np.full((s.camera.height, s.camera.width), 0.5, np.float32)
+    out = refine(renderer, s.camera, blank, s.pose)
+    assert not out.success and out.pose is None and "edge" in out.reason
+
+
+def test_refine_options_are_checked():
+    with pytest.raises(InputError, match="edge extractor"):
+        RefineOptions(edges="sam")
+    with pytest.raises(InputError, match="levels"):
+        RefineOptions(levels=((2.0, 3.0),))
