@@ -49,7 +49,7 @@ def summarise(label: str, rows: list[dict]) -> None:
     w5 = sum(r["success"] and r["rot_deg"] < 5 and r["centre_m"] < 2 for r in rows)
     w1 = sum(r["success"] and r["rot_deg"] < 1 and r["centre_m"] < 0.5 for r in rows)
     wrong = sum(r["success"] and not (r["rot_deg"] < 5 and r["centre_m"] < 2) for r in rows)
-    med = lambda k: statistics.median(r[k] for r in ok) if ok else float("nan")  # noqa: E731
+    med = lambda k: statistics.median(r[k] for r in ok) if ok else float("nan")
     print(f"| {label} | {n} | {len(ok)} | {w5} | {w1} | {wrong} | {med('rot_deg'):.2f} | {med('centre_m'):.2f} | "
           f"{statistics.median(r['time_s'] for r in rows):.1f} |", flush=True)
 

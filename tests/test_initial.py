@@ -73,7 +73,7 @@ def test_initial_guess_on_synthetic_scenes(scene_guess, preset):
 
 
 def test_low_texture_fails_with_a_reason(scene_guess):
-    s, g = scene_guess("low-texture", 1)
+    _, g = scene_guess("low-texture", 1)
     assert not g.success and g.pose is None
     assert isinstance(g.reason, str) and len(g.reason) > 10
 

@@ -2,11 +2,11 @@
 when the photo's edges are the cloud's own (the machinery, free of any modality gap)."""
 import numpy as np
 import pytest
-
 from conftest import warp_devices
+from roadreg.kernels import reference as ref
+
 from roadreg.edges import EdgeField
 from roadreg.errors import InputError
-from roadreg.kernels import reference as ref
 from roadreg.pose import Pose, se3_exp
 from roadreg.refine import RefineOptions, refine
 from roadreg.refine.residuals import EdgeResiduals
@@ -27,7 +27,6 @@ def _problem(rng, n=2000):
 @pytest.mark.parametrize("device", warp_devices())
 def test_point_to_line_kernel_matches_twin(device, rng):
     import warp as wp
-
     from roadreg.kernels.edge_residual import point_to_line
 
     pts, q0, nrm = _problem(rng)
@@ -126,3 +125,17 @@ def test_refine_options_are_checked():
         RefineOptions(edges="sam")
     with pytest.raises(InputError, match="levels"):
         RefineOptions(levels=((2.0, 3.0),))
+
+
+@pytest.mark.parametrize("method", ["canny", "lsd"])
+def test_edge_extractors_find_a_square_on_any_exposure(method):
+    from roadreg.edges import edge_mask
+
+    yy, xx = np.mgrid[0:120, 0:160]
+    square = ((xx >= 40) & (xx < 120) & (yy >= 30) & (yy < 90)).astype(np.float32)
+    border = np.zeros_like(square, bool)
+    border[29:31, 40:120] = border[89:91, 40:120] = border[30:90, 39:41] = border[30:90, 119:121] = True
+    for gain, offset in ((1.0, 0.0), (0.2, 0.6)):  # the same edges bright or dim: thresholds adapt
+        m = edge_mask(square * gain + offset, method)
+        near = (np.abs(yy - 30) <= 2) | (np.abs(yy - 89) <= 2) | (np.abs(xx - 40) <= 2) | (np.abs(xx - 119) <= 2)
+        assert m.sum() > 150 and np.mean(near[m]) > 0.95

@@ -6,13 +6,15 @@ import cv2
 import numpy as np
 
 EDGE_METHODS = ("canny", "lsd")
+MIN_GRADIENT = 0.25  # Sobel magnitude on the normalised image (a 0.2 step there gives about 0.8)
 
 
 def normalised(gray: np.ndarray, window_px: float = 16.0) -> np.ndarray:
     """Local contrast normalisation to about [0, 1]: exposure and shading differences removed."""
     g = np.asarray(gray, np.float32)
     mu = cv2.GaussianBlur(g, (0, 0), window_px)
-    sd = np.sqrt(np.maximum(cv2.GaussianBlur(g * g, (0, 0), window_px) - mu * mu, 1e-4))
+    # the floor (3 % contrast) keeps flat regions from being stretched into halos of false edges
+    sd = np.sqrt(np.maximum(cv2.GaussianBlur(g * g, (0, 0), window_px) - mu * mu, 0.03**2))
     return np.clip(0.5 + 0.2 * (g - mu) / sd, 0.0, 1.0)
 
 
@@ -21,7 +23,8 @@ def edge_mask(gray: np.ndarray, method: str = "canny", sigma_px: float = 1.5, ke
     """(H, W) bool edge pixels of a float gray image in [0, 1].
 
     canny: hysteresis thresholds at the (1 - keep) and (1 - 2.5 keep) quantiles of the
-    gradient magnitude, so that about the same share of strong edges survives on any image.
+    gradient magnitude (with a floor), so that about the same share of strong edges survives
+    on any image and an image with few edges does not get invented ones.
     lsd: OpenCV's line segment detector, segments drawn one pixel wide.
     valid: where the image has content (a render's mask); edges along its border are dropped.
     """
@@ -30,7 +33,8 @@ def edge_mask(gray: np.ndarray, method: str = "canny", sigma_px: float = 1.5, ke
         lines = cv2.createLineSegmentDetector(cv2.LSD_REFINE_STD).detect(np.round(img * 255).astype(np.uint8))[0]
         mask = np.zeros(img.shape, np.uint8)
         for x0, y0, x1, y1 in ([] if lines is None else lines.reshape(-1, 4)):
-            cv2.line(mask, (int(round(x0)), int(round(y0))), (int(round(x1)), int(round(y1))), 1, 1)
+            a, b = np.rint([x0, y0]).astype(int), np.rint([x1, y1]).astype(int)
+            cv2.line(mask, (int(a[0]), int(a[1])), (int(b[0]), int(b[1])), 1, 1)
         out = mask > 0
     elif method == "canny":
         blurred = cv2.GaussianBlur(img, (0, 0), sigma_px)
@@ -40,8 +44,9 @@ def edge_mask(gray: np.ndarray, method: str = "canny", sigma_px: float = 1.5, ke
         sel = mag[valid] if valid is not None else mag
         if sel.size == 0 or not np.any(sel > 0):
             return np.zeros(img.shape, bool)
-        high = float(np.quantile(sel, 1.0 - keep))
-        low = float(np.quantile(sel, max(0.0, 1.0 - 2.5 * keep)))
+        # at most `keep` of the pixels, and never edges weaker than a few percent of local contrast
+        high = max(float(np.quantile(sel, 1.0 - keep)), MIN_GRADIENT)
+        low = max(float(np.quantile(sel, max(0.0, 1.0 - 2.5 * keep))), 0.4 * MIN_GRADIENT)
         scale = 1000.0  # Canny takes int16 gradients: keep three decimals of the float ones
         dx, dy = np.round(gx * scale).astype(np.int16), np.round(gy * scale).astype(np.int16)
         out = cv2.Canny(dx, dy, low * scale, high * scale, L2gradient=True) > 0

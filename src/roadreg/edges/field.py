@@ -20,13 +20,13 @@ class EdgeField:
     straightness: np.ndarray  # (E,) in [0, 1]: 1 for a clean line, 0 for a blob
 
     @staticmethod
-    def from_mask(mask: np.ndarray, window_px: int = 7) -> "EdgeField":
+    def from_mask(mask: np.ndarray, window_px: int = 7) -> EdgeField:
         """Fit lines over `window_px` x `window_px` neighbourhoods of the edge pixels of `mask` (H, W) bool."""
         h, w = mask.shape
         m = mask.astype(np.float32)
         v, u = np.mgrid[0:h, 0:w].astype(np.float32)
         k = (window_px, window_px)
-        box = lambda a: cv2.boxFilter(a, -1, k, normalize=False, borderType=cv2.BORDER_CONSTANT)  # noqa: E731
+        box = lambda a: cv2.boxFilter(a, -1, k, normalize=False, borderType=cv2.BORDER_CONSTANT)
         n = box(m)
         su, sv = box(m * u), box(m * v)
         suu, svv, suv = box(m * u * u), box(m * v * v), box(m * u * v)

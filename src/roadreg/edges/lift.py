@@ -2,7 +2,6 @@
 foreground side, creases of the normal map), lifted through the view's per-pixel xyz."""
 from __future__ import annotations
 
-import cv2
 import numpy as np
 
 from roadreg.edges.detect import edge_mask

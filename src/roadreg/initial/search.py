@@ -152,7 +152,7 @@ def initial_guess(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, po
         result = _choose(ctx, firsts + seeds, position, up)
     ok, reason, best = result
     timings = {"initial_guess": time.perf_counter() - t0}
-    common = dict(up_world=tuple(float(v) for v in up), strategy=strategy, timings_s=timings, tried=ctx.tried)
+    common = {"up_world": tuple(float(v) for v in up), "strategy": strategy, "timings_s": timings, "tried": ctx.tried}
     if best is None:
         return InitialGuess(False, reason, None, **common)
     p = best.pnp

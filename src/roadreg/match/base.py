@@ -15,7 +15,7 @@ class Features:
     def __len__(self) -> int:
         return int(self.keypoints_px.shape[0])
 
-    def select(self, keep: np.ndarray) -> "Features":
+    def select(self, keep: np.ndarray) -> Features:
         return Features(self.keypoints_px[keep], self.descriptors[keep], self.scores[keep])
 
 

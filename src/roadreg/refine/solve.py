@@ -101,8 +101,8 @@ def refine(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, initial: 
                 return failed(f"fewer than {opts.min_samples} rendered edges lie within {radius:.0f} px of a photo "
                               f"edge at scale {scale}: the pose is too far off or the images share no edges")
             T_start = T
-            sol = least_squares(lambda d, T0=T_start: res.evaluate(d, T0)[0], np.zeros(6),
-                                jac=lambda d, T0=T_start: res.evaluate(d, T0)[1], loss=opts.loss,
+            sol = least_squares(lambda d, T0=T_start, r=res: r.evaluate(d, T0)[0], np.zeros(6),
+                                jac=lambda d, T0=T_start, r=res: r.evaluate(d, T0)[1], loss=opts.loss,
                                 f_scale=max(opts.f_scale_px, radius / 3.0), method="trf", x_scale="jac", max_nfev=30)
             T = se3_exp(sol.x) @ T_start
             d_rot, d_pos = _moved(T, T_start)
