@@ -1,4 +1,4 @@
-"""Write docs/synth/<preset>.jpg: the photo, roadreg's render at the true pose, and the cloud from above.
+"""Write docs/synth/<preset>.png: the photo, roadreg's render at the true pose, and the cloud from above.
 
     python tools/synth_gallery.py [--seed 1]
 """
@@ -42,8 +42,8 @@ def main() -> None:
         panel = np.concatenate([photo, render, top], axis=1)
         for x, label in ((8, "photo (simulated camera)"), (648, "roadreg render at the true pose"), (1288, "cloud from above")):
             cv2.putText(panel, label, (x, 22), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (255, 255, 255), 2, cv2.LINE_AA)
-        cv2.imwrite(str(DOCS / f"{preset}.jpg"), panel, [cv2.IMWRITE_JPEG_QUALITY, 85])
-        print(f"wrote {DOCS / f'{preset}.jpg'}")
+        cv2.imwrite(str(DOCS / f"{preset}.png"), panel, [cv2.IMWRITE_PNG_COMPRESSION, 9])
+        print(f"wrote {DOCS / f'{preset}.png'}")
 
 
 if __name__ == "__main__":

@@ -21,6 +21,9 @@ class InitialGuessOptions:
     max_rmse_px: float = 3.0  # and this inlier reprojection RMS at the working size (uniform errors under the
     # 4 px threshold give about 2.3 px; inliers crowding at the threshold mean a poor fit)
     min_similarity: float = 0.08  # and a re-render at the pose that correlates with the photo (local NCC)
+    # the same for geometry-only clouds (headlight/sky shading), which resemble photos less: right poses on
+    # hku-mlcc scored 0.04-0.07
+    min_similarity_shaded: float = 0.03
     ambiguity: float = 0.7  # fail when a different pose gets this fraction of the best one's inliers
     max_centre_offset_m: float = 6.0  # the pose's centre must lie this close to the rough position
     max_roll_deg: float = 10.0  # roadside cameras hang level: more roll than this is a wrong pose

@@ -16,6 +16,7 @@ from roadreg.match import make_matcher
 from roadreg.pose import Pose
 from roadreg.render import Renderer
 from roadreg.render.fill import fill_holes
+from roadreg.render.values import resolve_appearance
 from roadreg.similarity import local_ncc
 
 log = logging.getLogger(__name__)
@@ -56,6 +57,7 @@ class _Context:
         self.opts = opts
         self.matcher = make_matcher(opts.matcher)
         self.photo_features = self.matcher.features(self.photo)
+        self.shaded = resolve_appearance(renderer.cloud, opts.render.appearance) not in ("rgb", "intensity")
         self.tried = 0
 
     def evaluate(self, pose: Pose, source: str) -> Candidate:
@@ -95,7 +97,7 @@ def _plausible(pnp: PnPResult, position: np.ndarray, up: np.ndarray, opts: Initi
     return None
 
 
-def _verdict(c: Candidate, opts: InitialGuessOptions) -> str | None:
+def _verdict(c: Candidate, opts: InitialGuessOptions, shaded: bool) -> str | None:
     p = c.pnp
     if p.inliers < opts.min_inliers:
         return f"only {p.inliers} PnP inliers (need {opts.min_inliers})"
@@ -103,8 +105,9 @@ def _verdict(c: Candidate, opts: InitialGuessOptions) -> str | None:
         return f"the inliers cover {p.spread:.1%} of the image (need {opts.min_spread:.0%})"
     if p.rmse_px > opts.max_rmse_px:
         return f"inlier reprojection RMS {p.rmse_px:.1f} px (allowed {opts.max_rmse_px})"
-    if c.similarity < opts.min_similarity:
-        return f"the view rendered at the pose does not resemble the photo (local NCC {c.similarity:.2f})"
+    needed = opts.min_similarity_shaded if shaded else opts.min_similarity
+    if c.similarity < needed:
+        return f"the view rendered at the pose does not resemble the photo (local NCC {c.similarity:.2f} < {needed})"
     return None
 
 
@@ -177,12 +180,12 @@ def _choose(ctx: _Context, cands: list[Candidate], position: np.ndarray, up: np.
             polished.append(p)
     if not polished:
         return False, "re-rendering at the best estimates did not keep a plausible pose", None
-    polished.sort(key=lambda c: (_verdict(c, opts) is None, c.pnp.inliers * max(c.similarity, 0.0)), reverse=True)
+    polished.sort(key=lambda c: (_verdict(c, opts, ctx.shaded) is None, c.pnp.inliers * max(c.similarity, 0.0)), reverse=True)
     best = polished[0]
-    reason = _verdict(best, opts)
+    reason = _verdict(best, opts, ctx.shaded)
     if reason is not None:
         return False, reason, best
-    rivals = [c for c in polished[1:] if _differs(c.pnp.pose, best.pnp.pose) and _verdict(c, opts) is None]
+    rivals = [c for c in polished[1:] if _differs(c.pnp.pose, best.pnp.pose) and _verdict(c, opts, ctx.shaded) is None]
     if rivals and rivals[0].pnp.inliers >= opts.ambiguity * best.pnp.inliers:
         return False, (f"ambiguous: two different poses are supported by {best.pnp.inliers} and "
                        f"{rivals[0].pnp.inliers} inliers"), best
