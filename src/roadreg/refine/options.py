@@ -15,6 +15,7 @@ class RefineOptions:
     levels: tuple[tuple[float, float], ...] = ((0.25, 6.0), (0.5, 5.0), (1.0, 4.0), (1.0, 2.5))
     rounds: int = 5  # re-associations per level at most (stops earlier when the pose stops moving)
     max_normal_angle_deg: float = 25.0  # a photo edge must run within this of the rendered edge's direction
+    min_straightness: float = 0.6  # and be locally straight (1: a clean line, 0: a blob)
     max_samples: int = 5000  # 3D edge samples lifted from the rendered view
     loss: str = "cauchy"  # scipy least_squares robust loss
     f_scale_px: float = 1.0  # its soft inlier scale (px)

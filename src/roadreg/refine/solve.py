@@ -84,7 +84,7 @@ def refine(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, initial: 
         uv, front = res.project(T_now)
         q0, n, dist, straight = field_.lookup(uv)
         aligned = np.abs(np.einsum("ij,ij->i", n, view_normal)) > cos_max
-        active = front & (dist <= radius) & (straight > 0.6) & aligned
+        active = front & (dist <= radius) & (straight > opts.min_straightness) & aligned
         res.set_lines(q0, n, active)
         return int(active.sum())
 
