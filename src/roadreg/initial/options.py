@@ -17,7 +17,8 @@ class InitialGuessOptions:
     work_side: int = 640  # the photo and the views are matched at this longer side (px); XFeat's training scale
     ransac_px: float = 4.0  # PnP inlier threshold at the working size (px)
     min_inliers: int = 25  # success needs at least this many PnP inliers
-    min_spread: float = 0.06  # and their convex hull covering this fraction of the image
+    min_spread: float = 0.12  # and their convex hull covering this fraction of the image (a wrong KITTI
+    # pose passed at 0.10: inliers bunched in a corner constrain the pose weakly)
     max_rmse_px: float = 3.0  # and this inlier reprojection RMS at the working size (uniform errors under the
     # 4 px threshold give about 2.3 px; inliers crowding at the threshold mean a poor fit)
     min_similarity: float = 0.08  # and a re-render at the pose that correlates with the photo (local NCC)
