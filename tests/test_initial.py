@@ -83,3 +83,20 @@ def test_options_are_checked():
         InitialGuessOptions(up="y")
     with pytest.raises(InputError, match="min_inliers"):
         InitialGuessOptions(min_inliers=3)
+
+
+def test_verification_thresholds_name_what_failed():
+    from roadreg.initial.pnp import PnPResult
+    from roadreg.initial.search import Candidate, _verdict
+
+    opts = InitialGuessOptions()
+    pose = Pose.from_heading(ORIGIN, 0.0, 10.0)
+    good = PnPResult(True, None, pose, inliers=80, spread=0.4, rmse_px=1.5, matches=200)
+    assert _verdict(Candidate(good, 0.3, "x"), opts, shaded=False) is None
+    # geometry-only renders resemble photos less: 0.05 passes only for them
+    assert "resemble" in _verdict(Candidate(good, 0.05, "x"), opts, shaded=False)
+    assert _verdict(Candidate(good, 0.05, "x"), opts, shaded=True) is None
+    few = PnPResult(True, None, pose, inliers=20, spread=0.4, rmse_px=1.5, matches=200)
+    assert "20 PnP inliers" in _verdict(Candidate(few, 0.3, "x"), opts, shaded=False)
+    bunched = PnPResult(True, None, pose, inliers=80, spread=0.1, rmse_px=1.5, matches=200)
+    assert "cover 10.0%" in _verdict(Candidate(bunched, 0.3, "x"), opts, shaded=False)
