@@ -29,10 +29,13 @@ def gradient_correlation(render: np.ndarray, photo: np.ndarray, valid: np.ndarra
     return num / den if den > 0 else 0.0
 
 
-def _local_normalise(image: np.ndarray, window_px: float) -> np.ndarray:
+def local_normalise(image: np.ndarray, window_px: float, min_sd: float = 0.01) -> np.ndarray:
+    """(image - local mean) / local standard deviation over a Gaussian window of `window_px`;
+    the deviation is floored at min_sd so that flat regions are not stretched into noise."""
+    image = np.asarray(image, np.float32)
     mu = cv2.GaussianBlur(image, (0, 0), window_px)
     var = cv2.GaussianBlur(image * image, (0, 0), window_px) - mu * mu
-    return (image - mu) / np.sqrt(np.maximum(var, 1e-4))
+    return (image - mu) / np.sqrt(np.maximum(var, min_sd * min_sd))
 
 
 def local_ncc(render: np.ndarray, photo: np.ndarray, valid: np.ndarray, blur_px: float = 2.0,
@@ -48,8 +51,8 @@ def local_ncc(render: np.ndarray, photo: np.ndarray, valid: np.ndarray, blur_px:
     if mask.sum() < 16:
         return 0.0
     filled = np.where(valid, render, np.median(render[valid])).astype(np.float32)
-    a = _local_normalise(cv2.GaussianBlur(filled, (0, 0), blur_px), window_px)[mask]
-    b = _local_normalise(cv2.GaussianBlur(np.asarray(photo, np.float32), (0, 0), blur_px), window_px)[mask]
+    a = local_normalise(cv2.GaussianBlur(filled, (0, 0), blur_px), window_px)[mask]
+    b = local_normalise(cv2.GaussianBlur(np.asarray(photo, np.float32), (0, 0), blur_px), window_px)[mask]
     a, b = a - a.mean(), b - b.mean()
     den = float(np.sqrt((a * a).sum() * (b * b).sum()))
     return float((a * b).sum()) / den if den > 0 else 0.0

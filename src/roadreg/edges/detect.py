@@ -5,17 +5,16 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from roadreg.similarity import local_normalise
+
 EDGE_METHODS = ("canny", "lsd")
 MIN_GRADIENT = 0.25  # Sobel magnitude on the normalised image (a 0.2 step there gives about 0.8)
 
 
 def normalised(gray: np.ndarray, window_px: float = 16.0) -> np.ndarray:
     """Local contrast normalisation to about [0, 1]: exposure and shading differences removed."""
-    g = np.asarray(gray, np.float32)
-    mu = cv2.GaussianBlur(g, (0, 0), window_px)
     # the floor (3 % contrast) keeps flat regions from being stretched into halos of false edges
-    sd = np.sqrt(np.maximum(cv2.GaussianBlur(g * g, (0, 0), window_px) - mu * mu, 0.03**2))
-    return np.clip(0.5 + 0.2 * (g - mu) / sd, 0.0, 1.0)
+    return np.clip(0.5 + 0.2 * local_normalise(gray, window_px, min_sd=0.03), 0.0, 1.0)
 
 
 def edge_mask(gray: np.ndarray, method: str = "canny", sigma_px: float = 1.5, keep: float = 0.12,

@@ -60,28 +60,32 @@ class _Context:
         self.shaded = resolve_appearance(renderer.cloud, opts.render.appearance) not in ("rgb", "intensity")
         self.tried = 0
 
-    def evaluate(self, pose: Pose, source: str) -> Candidate:
-        """Render at `pose`, match to the photo, solve PnP; the similarity is that of the render at the result."""
+    def _match_view(self, pose: Pose):
+        """Render at `pose`, match to the photo, solve PnP: (PnP result, the view)."""
         view = self.renderer.render(self.camera, pose, self.opts.render)
         self.tried += 1
         feats = self.matcher.features(fill_holes(view.gray, view.valid), view.valid)
         matches = self.matcher.match(self.photo_features, feats)
         uv, xyz = correspondences(self.photo_features, feats, matches, view)
-        pnp = solve_pnp(uv, xyz, self.camera, self.renderer.cloud.origin, self.opts.ransac_px)
-        return Candidate(pnp, 0.0, source)
+        return solve_pnp(uv, xyz, self.camera, self.renderer.cloud.origin, self.opts.ransac_px), view
 
-    def similarity(self, pose: Pose) -> float:
-        view = self.renderer.render(self.camera, pose, self.opts.render)
+    def evaluate(self, pose: Pose, source: str) -> Candidate:
+        """A hypothesis at `pose`, not yet scored by similarity."""
+        return Candidate(self._match_view(pose)[0], 0.0, source)
+
+    def similarity(self, view) -> float:
         return local_ncc(view.gray, self.photo, view.valid)
 
     def polish(self, cand: Candidate) -> Candidate:
-        """Re-render at the estimate and match again while the inlier count grows (the paper's second pass)."""
+        """Re-render at the estimate and match again while the inlier count grows (the paper's second pass);
+        the similarity is that of the view rendered at the pose kept."""
         for k in range(self.opts.rounds):
-            nxt = self.evaluate(cand.pnp.pose, f"{cand.source}/round{k + 1}")
-            if not nxt.pnp.success or nxt.pnp.inliers <= cand.pnp.inliers:
-                break
-            cand = nxt
-        return Candidate(cand.pnp, self.similarity(cand.pnp.pose), cand.source)
+            pnp, view = self._match_view(cand.pnp.pose)  # the view shows cand.pnp.pose
+            if not pnp.success or pnp.inliers <= cand.pnp.inliers:
+                return Candidate(cand.pnp, self.similarity(view), cand.source)
+            cand = Candidate(pnp, 0.0, f"{cand.source}/round{k + 1}")
+        view = self.renderer.render(self.camera, cand.pnp.pose, self.opts.render)
+        return Candidate(cand.pnp, self.similarity(view), cand.source)
 
 
 def _plausible(pnp: PnPResult, position: np.ndarray, up: np.ndarray, opts: InitialGuessOptions) -> str | None:
@@ -168,9 +172,9 @@ def initial_guess(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, po
 def _choose(ctx: _Context, cands: list[Candidate], position: np.ndarray, up: np.ndarray):
     """(success, reason, best candidate): polish the most supported plausible hypotheses, then verify."""
     opts = ctx.opts
-    plausible = [c for c in cands if _plausible(c.pnp, position, up, opts) is None]
+    reasons = [_plausible(c.pnp, position, up, opts) for c in cands]
+    plausible = [c for c, r in zip(cands, reasons) if r is None]
     if not plausible:
-        reasons = [r for r in (_plausible(c.pnp, position, up, opts) for c in cands) if r]
         return False, "no rendered view matched the photo well enough for a pose: " + (reasons[0] if reasons else "no matches"), None
     plausible.sort(key=lambda c: c.pnp.inliers, reverse=True)
     polished = []

@@ -20,7 +20,7 @@ def detect_up(cloud: PointCloud, position_world: np.ndarray, radius: float = 30.
         raise InputError(f"only {near.shape[0]} points within {radius} m of the position: cannot find the ground")
     rng = np.random.default_rng(seed)
     sample = near[rng.choice(near.shape[0], min(near.shape[0], 50_000), replace=False)]
-    best_n, best_count = None, -1
+    best_n, best_a, best_count = np.array([0.0, 0.0, 1.0]), sample[0], -1
     for _ in range(iterations):
         a, b, c = sample[rng.choice(sample.shape[0], 3, replace=False)]
         n = np.cross(b - a, c - a)

@@ -25,6 +25,8 @@ class EdgeResiduals:
         self.n = self.local.shape[0]
         self._res = self.wp.zeros(self.n, dtype=float, device=self.device)
         self._jac = self.wp.zeros((self.n, 6), dtype=float, device=self.device)
+        self._last = None  # (key, result) of the latest evaluation
+        self._lines_version = 0
         self.set_lines(np.zeros((self.n, 2)), np.tile([1.0, 0.0], (self.n, 1)), np.ones(self.n, bool))
 
     def local_pose(self, T_cam_from_world: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -45,15 +47,23 @@ class EdgeResiduals:
     def set_lines(self, q0: np.ndarray, normal: np.ndarray, active: np.ndarray) -> None:
         """Fix the associated line (point q0, unit normal) of every sample; inactive samples weigh 0."""
         self.active = np.asarray(active, bool)
+        self._lines_version += 1
         wp = self.wp
         self._q0 = wp.array(np.asarray(q0, np.float32), dtype=wp.vec2, device=self.device)
         self._normal = wp.array(np.where(self.active[:, None], normal, 0.0).astype(np.float32), dtype=wp.vec2,
                                 device=self.device)
 
     def evaluate(self, delta: np.ndarray, T0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Residuals (M,) and Jacobian (M, 6) of the active samples at T = exp(delta) T0."""
+        """Residuals (M,) and Jacobian (M, 6) of the active samples at T = exp(delta) T0.
+
+        One kernel launch gives both; least_squares asks for them in two calls at the same
+        point, so the last result is kept for the second.
+        """
         from roadreg.kernels.edge_residual import point_to_line
 
+        key = (np.asarray(delta, np.float64).tobytes(), np.asarray(T0, np.float64).tobytes(), self._lines_version)
+        if self._last is not None and self._last[0] == key:
+            return self._last[1][0].copy(), self._last[1][1].copy()  # copies: scipy scales its arrays in place
         wp = self.wp
         R, t = self.local_pose(se3_exp(np.asarray(delta, np.float64)) @ T0)
         K = self.camera.K
@@ -61,4 +71,6 @@ class EdgeResiduals:
                   inputs=[self._points, wp.mat33(*R.astype(np.float32).ravel()), wp.vec3(*t.astype(np.float32)),
                           float(K[0, 0]), float(K[1, 1]), float(K[0, 2]), float(K[1, 2]), self._q0, self._normal],
                   outputs=[self._res, self._jac], device=self.device)
-        return self._res.numpy()[self.active].astype(np.float64), self._jac.numpy()[self.active].astype(np.float64)
+        out = self._res.numpy()[self.active].astype(np.float64), self._jac.numpy()[self.active].astype(np.float64)
+        self._last = (key, out)
+        return out[0].copy(), out[1].copy()

@@ -6,7 +6,15 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from roadreg.synth.ground import YELLOW_PAINT, GroundPainter, arrow, dashed, rectangle
-from roadreg.synth.objects import WALL_COLOURS, Block, Building, Car, Pole, Tree
+from roadreg.synth.objects import (
+    CAR_COLOURS,
+    WALL_COLOURS,
+    Block,
+    Building,
+    Car,
+    Pole,
+    Tree,
+)
 
 LANE_W = 3.3
 
@@ -39,8 +47,6 @@ class Layout:
         ))
 
     def car(self, xy, yaw: float, parked: bool) -> None:
-        from roadreg.synth.objects import CAR_COLOURS
-
         r = self.rng
         car = Car((float(xy[0]), float(xy[1])), float(yaw + r.uniform(-0.03, 0.03)),
                   CAR_COLOURS[int(r.integers(len(CAR_COLOURS)))], float(r.uniform(4.0, 5.0)), float(r.uniform(1.7, 1.95)))

@@ -98,7 +98,7 @@ def add_box(mesh: TriMesh, centre_xy, z0: float, z1: float, size_xy, yaw: float,
         pb = R @ np.array([b[0], b[1], 0.0]) + c
         verts = np.array([pa + [0, 0, z0], pb + [0, 0, z0], pb + [0, 0, z1], pa + [0, 0, z1]])
         u = (pb - pa) / np.linalg.norm(pb - pa)
-        n = np.cross(u, [0.0, 0.0, 1.0])
+        n = np.array([u[1], -u[0], 0.0])  # u x z for a horizontal u
         frame = np.array([pa + [0, 0, z0], u, [0.0, 0.0, 1.0]])
         mesh.add(verts, [[0, 1, 2], [0, 2, 3]], np.tile(n, (4, 1)), side, frame, obj)
     top_corners = np.array([R @ np.array([p[0], p[1], 0.0]) + c + [0, 0, z1] for p in corners])

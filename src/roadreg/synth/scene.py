@@ -71,7 +71,7 @@ class SynthScene:
     photo_light: Daylight
 
 
-def _mesh(layout: Layout, half: float, cars, extra=None) -> TriMesh:
+def _mesh(layout: Layout, half: float, cars) -> TriMesh:
     mesh = TriMesh()
     add_ground(mesh, half + 20.0)
     for b in layout.blocks:
@@ -84,8 +84,6 @@ def _mesh(layout: Layout, half: float, cars, extra=None) -> TriMesh:
         add_pole(mesh, p)
     for c in cars:
         add_car(mesh, c)
-    if extra is not None:
-        extra(mesh)
     return mesh
 
 
@@ -129,21 +127,18 @@ def _place_cones(rng, caster: MeshCaster, camera: Camera, pose: Pose, cars, coun
     uv = np.stack([rng.uniform(0.08, 0.92, 400) * camera.width, rng.uniform(0.35, 0.95, 400) * camera.height], 1)
     dirs = camera.unproject(uv) @ pose.R
     hits = caster.cast(pose.centre_world, dirs)
+    ground_mat = [k for k, m in enumerate(caster.mesh.materials) if m.kind == GROUND]
+    usable = hits.hit & (np.nan_to_num(hits.t) >= 6.0) & (np.nan_to_num(hits.t) <= 40.0)
+    usable &= (np.nan_to_num(hits.normal[:, 2]) > 0.999) & np.isin(caster.mesh.face_material[hits.face], ground_mat)
     # the whole cone must be in view: nothing between the camera and its tip or its middle
     for lift in (0.35, 0.7):
-        tips = hits.point + [0.0, 0.0, lift]
-        to_tip = tips - pose.centre_world
+        to_tip = hits.point + [0.0, 0.0, lift] - pose.centre_world
         dist = np.linalg.norm(to_tip, axis=1)
         seen = caster.cast(pose.centre_world, to_tip / dist[:, None])
-        hits.face[np.isfinite(dist) & (np.nan_to_num(seen.t, nan=np.inf) < dist - 0.3)] = -1
+        usable &= ~(np.nan_to_num(seen.t, nan=np.inf) < dist - 0.3)
     chosen: list[np.ndarray] = []
-    ground_mat = {k for k, m in enumerate(caster.mesh.materials) if m.kind == GROUND}
-    for i in np.flatnonzero(hits.face >= 0):
+    for i in np.flatnonzero(usable):
         p = hits.point[i]
-        if not (6.0 <= hits.t[i] <= 40.0 and hits.normal[i, 2] > 0.999):
-            continue
-        if caster.mesh.face_material[hits.face[i]] not in ground_mat:
-            continue
         if any(np.linalg.norm(p[:2] - np.asarray(c.xy)) < 0.5 * c.length + 0.6 for c in cars):
             continue
         if all(np.linalg.norm(p[:2] - q[:2]) > 3.0 for q in chosen):
@@ -168,20 +163,19 @@ def generate_scene(preset: str, seed: int, options: SynthOptions | None = None) 
                  [c for c, s in zip(layout.traffic, traffic_survey) if not s]
     ground = layout.painter.map
     camera = _random_camera(rng, opts)
-    base_photo = MeshCaster(_mesh(layout, opts.half_extent, photo_cars).arrays(), opts.device)
+    photo_mesh = _mesh(layout, opts.half_extent, photo_cars)
+    base_photo = MeshCaster(photo_mesh.arrays(), opts.device)
     pose_local = _place_camera(rng, layout, base_photo, camera)
     centre = pose_local.centre_world
     forward = pose_local.R[2, :2]
     cones = _place_cones(rng, base_photo, camera, pose_local, photo_cars, opts.cones)
-
-    def photo_extras(mesh: TriMesh) -> None:
-        add_camera_pole(mesh, centre, forward)
-        for c in cones:
-            add_traffic_cone(mesh, c)
-
-    photo_caster = MeshCaster(_mesh(layout, opts.half_extent, photo_cars, photo_extras).arrays(), opts.device)
-    survey_caster = MeshCaster(_mesh(layout, opts.half_extent, survey_cars,
-                                     lambda m: add_camera_pole(m, centre, forward)).arrays(), opts.device)
+    add_camera_pole(photo_mesh, centre, forward)
+    for c in cones:
+        add_traffic_cone(photo_mesh, c)
+    photo_caster = MeshCaster(photo_mesh.arrays(), opts.device)
+    survey_mesh = _mesh(layout, opts.half_extent, survey_cars)
+    add_camera_pole(survey_mesh, centre, forward)
+    survey_caster = MeshCaster(survey_mesh.arrays(), opts.device)
     survey_light = Daylight.random(rng, (55.0, 75.0))
     photo_light = Daylight.random(rng, (15.0, 60.0), overcast_p=0.2)
     survey_opts = SurveyOptions(points=opts.points, half_extent=opts.half_extent,
