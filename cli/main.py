@@ -90,13 +90,160 @@ def render(cloud, camera, pose, out, xyz_out, mode, radius, xi, appearance, scal
 @click.option("--out", default="roadreg-demo", show_default=True, type=click.Path(file_okay=False), help="Output folder.")
 @device_option
 def demo(out: str, device: str | None) -> None:
-    """Run roadreg on its packaged street scene (today: load and render; registration follows)."""
+    """Generate a synthetic scene, register it from its rough position and print the errors."""
     from roadreg.demo import run_demo
 
     s = run_demo(out, device)
-    click.echo(f"loaded {s['points']} points in {s['load_s']:.2f} s; rendered {s['image'][0]}x{s['image'][1]} on "
-               f"{s['device']} in {s['render_s']:.2f} s ({s['rendered_fraction']:.0%} of pixels)")
-    click.echo(f"wrote {s['view']}")
+    t = s["timings_s"]
+    click.echo(f"{s['preset']} seed {s['seed']}: " + ("registered" if s["success"] else f"not registered: {s['reason']}")
+               + f" in {t['total']:.1f} s (initial guess {t.get('initial_guess', 0):.1f} s, refinement {t.get('refine', 0):.1f} s)")
+    if s["success"]:
+        e = s["errors"]
+        click.echo(f"pose error: {e['rotation_deg']:.3f} deg, camera centre {e['centre_m']:.3f} m ({s['stage']} pose)")
+        if e.get("cones", {}).get("pairs"):
+            c = e["cones"]
+            click.echo(f"cone-pair ground distances ({c['pairs']} pairs): max {c['max_pct']:.2f} %, "
+                       f"median {c['median_pct']:.2f} %, RMSE {c['rmse_pct']:.2f} %")
+    click.echo(f"wrote {out}/registration (result.json, overlay.png, compare.png) and {out}/evaluation.json")
+    sys.exit(EXIT_OK if s["success"] else EXIT_FAILED)
+
+
+def register_options(crop_radius: float | None, matcher: str, up: str, no_refine: bool):
+    from roadreg.initial import InitialGuessOptions
+    from roadreg.pipeline import RegisterOptions
+
+    return RegisterOptions(crop_radius_m=None if crop_radius is not None and crop_radius <= 0 else crop_radius,
+                           initial=InitialGuessOptions(matcher=matcher, up=up), do_refine=not no_refine)
+
+
+def registration_options(f):
+    """Options shared by register and batch."""
+    from roadreg.match import MATCHERS
+
+    for opt in reversed([
+        click.option("--crop-radius", type=float, default=300.0, show_default=True,
+                     help="Read only the cloud within this many m of the position (0: all of it)."),
+        click.option("--matcher", type=click.Choice(MATCHERS), default="auto", show_default=True,
+                     help="Photo-to-render matcher of the initial guess."),
+        click.option("--up", type=click.Choice(["z", "detect"]), default="z", show_default=True,
+                     help="World up axis: +z, or detected from the ground around the position."),
+        click.option("--no-refine", is_flag=True, help="Stop after the initial guess."),
+        device_option,
+    ]):
+        f = opt(f)
+    return f
+
+
+@cli.command()
+@click.option("--image", required=True, type=click.Path(dir_okay=False), help="The camera's photo.")
+@click.option("--cloud", required=True, type=click.Path(dir_okay=False), help="Point cloud file.")
+@click.option("--camera", required=True, type=click.Path(dir_okay=False), help="Intrinsics (camera.json, YAML).")
+@click.option("--position", metavar="X,Y,Z", help="Rough camera position in the cloud's frame (m).")
+@click.option("--init-pose", type=click.Path(dir_okay=False), help="Start from this pose file: no initial guess.")
+@click.option("--out", required=True, type=click.Path(file_okay=False), help="Output folder.")
+@registration_options
+def register(image, cloud, camera, position, init_pose, out, crop_radius, matcher, up, no_refine, device) -> None:
+    """Find the camera's pose in the cloud: DIR/result.json, overlay.png, compare.png. Exit 1 if not registered."""
+    from roadreg.pipeline import parse_position, register_files
+
+    pos = parse_position(position) if position is not None else None
+    run = register_files(image, cloud, camera, pos, out, register_options(crop_radius, matcher, up, no_refine),
+                         device, init_pose)
+    r = run.result
+    if r["success"]:
+        c = r["camera_centre"]
+        q = r["quality"]
+        click.echo(f"registered ({q['stage']} pose, local NCC {q['similarity']:.3f}): camera centre "
+                   f"{c[0]:.3f}, {c[1]:.3f}, {c[2]:.3f} in {r['timings_s']['total']:.1f} s")
+        if q.get("note"):
+            click.echo(f"note: {q['note']}")
+    else:
+        click.echo(f"not registered: {r['reason']}", err=True)
+    click.echo(f"wrote {', '.join(str(p) for p in run.paths)}")
+    sys.exit(EXIT_OK if r["success"] else EXIT_FAILED)
+
+
+@cli.command()
+@click.argument("manifest", type=click.Path(dir_okay=False))
+@click.option("--out", required=True, type=click.Path(file_okay=False), help="Output folder (one subfolder per camera).")
+@click.option("--force", is_flag=True, help="Register again cameras that have a result for the same inputs.")
+@registration_options
+def batch(manifest, out, force, crop_radius, matcher, up, no_refine, device) -> None:
+    """Register every camera of MANIFEST against its one cloud (read once); resumable. Exit 1 if any failed."""
+    from roadreg.pipeline import read_manifest, run_batch
+
+    n = len(read_manifest(manifest).jobs)
+    with click.progressbar(length=n, label="registering", file=sys.stderr) as bar:
+        rows = run_batch(manifest, out, register_options(crop_radius, matcher, up, no_refine), device, force,
+                         on_camera=lambda name, status: bar.update(1))
+    width = max(len(r["name"]) for r in rows)
+    for r in rows:
+        click.echo(f"{r['name']:<{width}}  {r['status']:<14}  {r['reason'] or r['stage']}")
+    ok = sum(r["success"] for r in rows)
+    click.echo(f"{ok} of {len(rows)} cameras registered; summary in {out}/summary.csv")
+    sys.exit(EXIT_OK if ok == len(rows) else EXIT_FAILED)
+
+
+@cli.command()
+@click.option("--result", required=True, type=click.Path(dir_okay=False), help="result.json (or any pose file).")
+@click.option("--gt", required=True, type=click.Path(dir_okay=False), help="Ground-truth pose file.")
+@click.option("--scene", type=click.Path(file_okay=False), help="Synthetic scene folder: also cone-pair distances.")
+@click.option("--json", "as_json", is_flag=True, help="Print the errors as JSON.")
+@device_option
+def evaluate(result, gt, scene, as_json, device) -> None:
+    """Rotation (deg) and camera-centre (m) errors of RESULT against GT."""
+    from roadreg.evaluate import evaluate_files
+
+    e = evaluate_files(result, gt, scene, device)
+    if as_json:
+        click.echo(json.dumps(e, indent=2))
+        return
+    click.echo(f"rotation error:  {e['rotation_deg']:.4f} deg (yaw, pitch, roll "
+               + ", ".join(f"{v:+.4f}" for v in e["yaw_pitch_roll_deg"]) + " deg)")
+    click.echo(f"centre error:    {e['centre_m']:.4f} m (x, y, z " + ", ".join(f"{v:+.4f}" for v in e["centre_xyz_m"]) + " m)")
+    c = e.get("cones")
+    if c and c["pairs"]:
+        click.echo(f"cone pairs:      {c['pairs']} ({c['cones_located']} cones located): ground-distance error max "
+                   f"{c['max_pct']:.2f} %, median {c['median_pct']:.2f} %, RMSE {c['rmse_pct']:.2f} %")
+
+
+@cli.command()
+@click.option("--result", required=True, type=click.Path(dir_okay=False), help="result.json (or any pose file).")
+@click.option("--cloud", required=True, type=click.Path(dir_okay=False), help="Point cloud file.")
+@click.option("--camera", required=True, type=click.Path(dir_okay=False), help="Intrinsics.")
+@click.option("--pixel", "pixels", required=True, multiple=True, metavar="U,V", help="Pixel (repeat for more).")
+@click.option("--crop-radius", type=float, default=300.0, show_default=True, help="Read the cloud within this of the camera.")
+@click.option("--json", "as_json", is_flag=True, help="Print JSON lines.")
+@device_option
+def locate(result, cloud, camera, pixels, crop_radius, as_json, device) -> None:
+    """The 3D point of the cloud seen through each pixel at the registered pose, and its distance."""
+    from roadreg.io import read_camera, read_cloud, read_pose
+    from roadreg.locate import locate as locate_pixels
+    from roadreg.render import Renderer
+
+    uv = [parse_pixel(p) for p in pixels]
+    pose = read_pose(result)
+    cam = read_camera(camera)
+    data = read_cloud(cloud, crop_centre_world=tuple(pose.centre_world), crop_radius=crop_radius) if crop_radius > 0 \
+        else read_cloud(cloud)
+    for loc in locate_pixels(Renderer(data, device=device), cam, pose, uv):
+        if as_json:
+            click.echo(json.dumps({"pixel": list(loc.pixel), "xyz_world": None if loc.xyz_world is None else loc.xyz_world.tolist(),
+                                   "distance_m": loc.distance_m, "ground_distance_m": loc.ground_distance_m}))
+        elif loc.xyz_world is None:
+            click.echo(f"{loc.pixel[0]:g},{loc.pixel[1]:g}: the cloud shows nothing there")
+        else:
+            x, y, z = loc.xyz_world
+            click.echo(f"{loc.pixel[0]:g},{loc.pixel[1]:g}: {x:.3f} {y:.3f} {z:.3f}  distance {loc.distance_m:.2f} m "
+                       f"(ground {loc.ground_distance_m:.2f} m)")
+
+
+def parse_pixel(text: str) -> tuple[float, float]:
+    try:
+        u, v = (float(t) for t in text.split(","))
+    except ValueError:
+        raise click.BadParameter(f"expected U,V, got {text!r}", param_hint="--pixel") from None
+    return u, v
 
 
 @cli.command()

@@ -29,13 +29,3 @@ def test_cuda_absent_is_a_clear_error_and_exit_2(tmp_path):
         resolve_device("cuda")
     r = CliRunner().invoke(cli, ["demo", "--out", str(tmp_path), "--device", "cuda"])
     assert r.exit_code == 2 and "CUDA was requested (--device cuda) but Warp finds no CUDA device" in r.output
-
-
-def test_demo_renders_the_packaged_scene(tmp_path):
-    from click.testing import CliRunner
-
-    from roadreg.cli.main import cli
-
-    r = CliRunner().invoke(cli, ["demo", "--out", str(tmp_path), "--device", "cpu"])
-    assert r.exit_code == 0, r.output
-    assert "378000 points" in r.output and (tmp_path / "view.png").stat().st_size > 10_000

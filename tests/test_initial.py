@@ -56,10 +56,10 @@ def test_detect_up_finds_a_tilted_ground(rng):
 
 @pytest.fixture(scope="module")
 def scene_guess():
-    def run(preset: str, seed: int):
+    def run(preset: str, seed: int, opts: InitialGuessOptions = InitialGuessOptions()):
         s = generate_scene(preset, seed, SynthOptions(width=960, height=540, points=600_000))
         g = initial_guess(Renderer(s.cloud, device="cpu"), s.camera, to_gray_float(s.image_bgr), s.rough_position_world,
-                          InitialGuessOptions())
+                          opts)
         return s, g
     return run
 
@@ -70,6 +70,14 @@ def test_initial_guess_on_synthetic_scenes(scene_guess, preset):
     assert g.success, g.reason
     assert g.pose.rotation_error_deg(s.pose) < 2.0 and g.pose.centre_error_m(s.pose) < 1.0
     assert g.inliers >= 25 and g.reason is None
+
+
+def test_early_stop_skips_views_without_changing_the_answer(scene_guess):
+    s, fast = scene_guess("intersection", 1)
+    _, full = scene_guess("intersection", 1, InitialGuessOptions(early_stop_inliers=0))
+    assert full.success and fast.success
+    assert fast.tried < full.tried - 4  # all 16 first-pass views without early stop
+    assert fast.pose.rotation_error_deg(full.pose) < 0.5 and fast.pose.centre_error_m(full.pose) < 0.2
 
 
 def test_low_texture_fails_with_a_reason(scene_guess):

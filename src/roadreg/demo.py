@@ -1,45 +1,41 @@
-"""`roadreg demo`: the packaged street scene, loaded and rendered end to end.
+"""`roadreg demo`: a synthetic roadside scene generated, registered from its rough position, and evaluated.
 
-Registration (initial guess and refinement) joins the demo when those stages land;
-today it shows the renderer on the packaged data: a view at the camera's pose and
-the 3D point behind every pixel.
+Everything runs on this machine in about a minute (CPU): the scene (roadreg.synth) has
+exact ground truth, so the demo can print how far the registered pose is from it and
+how well distances between the scene's traffic cones are measured with it.
 """
 from __future__ import annotations
 
+import json
 import logging
-import time
-from importlib import resources
 from pathlib import Path
 
-from roadreg.io import read_camera, read_cloud, read_pose
-from roadreg.io.images import write_image
-from roadreg.render import Renderer
+import numpy as np
+
+from roadreg.device import resolve_device
+from roadreg.evaluate import evaluate_files
+from roadreg.io.atomic import write_text
+from roadreg.pipeline import register_files
+from roadreg.synth import SynthOptions, make_scene
 
 log = logging.getLogger(__name__)
+DEMO_PRESET, DEMO_SEED = "intersection", 1
 
 
-def demo_files() -> dict[str, Path]:
-    """Paths of the packaged demo cloud, camera and pose."""
-    root = resources.files("roadreg.data")
-    return {name: Path(str(root / f"demo_{name}")) for name in ("cloud.laz", "camera.json", "pose.json")}
-
-
-def run_demo(out_dir: str | Path, device: str | None = None) -> dict:
-    """Load the demo scene, render it at its pose into out_dir/view.png; returns a summary."""
-    files = demo_files()
-    t0 = time.perf_counter()
-    cloud = read_cloud(files["cloud.laz"])
-    camera = read_camera(files["camera.json"])
-    pose = read_pose(files["pose.json"])
-    t_load = time.perf_counter() - t0
-    log.info("demo scene: %d points, camera %dx%d, loaded in %.2f s", len(cloud), camera.width, camera.height, t_load)
-    renderer = Renderer(cloud, device=device)
-    view = renderer.render(camera, pose)
-    t_render = time.perf_counter() - t0 - t_load
+def run_demo(out_dir: str | Path, device: str | None = None, preset: str = DEMO_PRESET, seed: int = DEMO_SEED) -> dict:
+    """out_dir/scene (the synthetic inputs), out_dir/registration (result.json, overlay.png, compare.png) and
+    out_dir/evaluation.json; returns the summary printed by the CLI."""
+    device = resolve_device(device)  # a missing GPU is reported before the scene is made
     out = Path(out_dir)
-    write_image(out / "view.png", view.gray_uint8())
-    return {
-        "points": len(cloud), "device": renderer.device, "image": camera.size, "camera_centre": pose.centre_world.tolist(),
-        "rendered_fraction": float(view.valid.mean()), "load_s": t_load, "render_s": t_render,
-        "view": str(out / "view.png"),
-    }
+    scene = out / "scene"
+    make_scene(preset, seed, scene, SynthOptions(width=1280, height=720, points=1_000_000))
+    rough = np.array(json.loads((scene / "scene.json").read_text())["rough_position"], np.float64)
+    run = register_files(scene / "image.png", scene / "cloud.laz", scene / "camera.json", rough,
+                         out / "registration", device=device)
+    summary = {"preset": preset, "seed": seed, "success": run.result["success"], "reason": run.result["reason"],
+               "stage": run.result["quality"]["stage"], "timings_s": run.result["timings_s"],
+               "result": str(out / "registration" / "result.json")}
+    if run.registration.success:
+        summary["errors"] = evaluate_files(out / "registration" / "result.json", scene / "gt.json", scene, device)
+    write_text(out / "evaluation.json", json.dumps(summary, indent=2) + "\n")
+    return summary

@@ -17,6 +17,17 @@ def normalised(gray: np.ndarray, window_px: float = 16.0) -> np.ndarray:
     return np.clip(0.5 + 0.2 * local_normalise(gray, window_px, min_sd=0.03), 0.0, 1.0)
 
 
+def line_segments(gray: np.ndarray, min_length_px: float = 0.0) -> np.ndarray:
+    """(N, 4) float32 line segments x0 y0 x1 y1 (px) of a float gray image in [0, 1], at least min_length_px long."""
+    seg = _segments(normalised(gray))
+    return seg[np.hypot(seg[:, 2] - seg[:, 0], seg[:, 3] - seg[:, 1]) >= min_length_px]
+
+
+def _segments(img: np.ndarray) -> np.ndarray:
+    lines = cv2.createLineSegmentDetector(cv2.LSD_REFINE_STD).detect(np.round(img * 255).astype(np.uint8))[0]
+    return np.zeros((0, 4), np.float32) if lines is None else lines.reshape(-1, 4)
+
+
 def edge_mask(gray: np.ndarray, method: str = "canny", sigma_px: float = 1.5, keep: float = 0.12,
               valid: np.ndarray | None = None) -> np.ndarray:
     """(H, W) bool edge pixels of a float gray image in [0, 1].
@@ -29,9 +40,8 @@ def edge_mask(gray: np.ndarray, method: str = "canny", sigma_px: float = 1.5, ke
     """
     img = normalised(gray)
     if method == "lsd":
-        lines = cv2.createLineSegmentDetector(cv2.LSD_REFINE_STD).detect(np.round(img * 255).astype(np.uint8))[0]
         mask = np.zeros(img.shape, np.uint8)
-        for x0, y0, x1, y1 in ([] if lines is None else lines.reshape(-1, 4)):
+        for x0, y0, x1, y1 in _segments(img):
             a, b = np.rint([x0, y0]).astype(int), np.rint([x1, y1]).astype(int)
             cv2.line(mask, (int(a[0]), int(a[1])), (int(b[0]), int(b[1])), 1, 1)
         out = mask > 0

@@ -11,7 +11,7 @@ UP_CHOICES = ("z", "detect")
 
 @dataclass(frozen=True)
 class InitialGuessOptions:
-    matcher: str = "auto"  # auto | xfeat | sift (roadreg.match)
+    matcher: str = "auto"  # auto | xfeat | aliked-lightglue | sift (roadreg.match)
     yaws: int = 8  # virtual cameras over 360 deg at the rough position
     pitches_deg: tuple[float, ...] = (10.0, 22.0)  # their downward pitches
     work_side: int = 640  # the photo and the views are matched at this longer side (px); XFeat's training scale
@@ -28,6 +28,9 @@ class InitialGuessOptions:
     ambiguity: float = 0.7  # fail when a different pose gets this fraction of the best one's inliers
     max_centre_offset_m: float = 6.0  # the pose's centre must lie this close to the rough position
     max_roll_deg: float = 10.0  # roadside cameras hang level: more roll than this is a wrong pose
+    # stop the yaw sweep at a view whose PnP has this many inliers, plausible and well spread (0: match all
+    # views); wrong yaws reached 18-26 inliers on the hku-mlcc photos, right synthetic views ~300
+    early_stop_inliers: int = 100
     rounds: int = 3  # re-render at the estimate and match again, at most this often
     candidates: int = 3  # hypotheses refined by re-rendering
     score_search: bool = True  # if matching the 8 yaws fails: score many low-resolution renders instead
@@ -41,5 +44,7 @@ class InitialGuessOptions:
             raise InputError(f"unknown up axis {self.up!r}; expected one of {', '.join(UP_CHOICES)}")
         if not 64 <= self.work_side <= 4096:
             raise InputError(f"work_side must be in [64, 4096] px, got {self.work_side}")
+        if self.early_stop_inliers < 0:
+            raise InputError(f"early_stop_inliers must be >= 0, got {self.early_stop_inliers}")
         if self.min_inliers < 6:
             raise InputError(f"min_inliers must be >= 6 (PnP needs them), got {self.min_inliers}")

@@ -115,6 +115,13 @@ def _verdict(c: Candidate, opts: InitialGuessOptions, shaded: bool) -> str | Non
     return None
 
 
+def _clearly_right(c: Candidate, position: np.ndarray, up: np.ndarray, opts: InitialGuessOptions) -> bool:
+    """A first-pass view so well matched that the remaining views need not be tried."""
+    p = c.pnp
+    return (0 < opts.early_stop_inliers <= p.inliers and p.spread >= opts.min_spread and p.rmse_px <= opts.max_rmse_px
+            and _plausible(p, position, up, opts) is None)
+
+
 def _differs(a: Pose, b: Pose) -> bool:
     return a.rotation_error_deg(b) > 5.0 or a.centre_error_m(b) > 2.0
 
@@ -151,7 +158,11 @@ def initial_guess(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, po
     ctx = _Context(renderer, camera, photo_gray, opts)
     yaws = np.arange(opts.yaws) * 360.0 / opts.yaws
     strategy = "yaw-sweep"
-    firsts = [ctx.evaluate(p, name) for p, name in _hypotheses(position, up, yaws, opts.pitches_deg)]
+    firsts = []
+    for pose, name in _hypotheses(position, up, yaws, opts.pitches_deg):
+        firsts.append(ctx.evaluate(pose, name))
+        if _clearly_right(firsts[-1], position, up, opts):
+            break
     result = _choose(ctx, firsts, position, up)
     if not result[0] and opts.score_search:
         strategy = "score-search"

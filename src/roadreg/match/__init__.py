@@ -1,4 +1,4 @@
-"""Feature matchers between a photo and rendered views: `make_matcher('auto' | 'xfeat' | 'sift')`."""
+"""Feature matchers between a photo and rendered views: `make_matcher("auto" | "xfeat" | "aliked-lightglue" | "sift")`."""
 from roadreg.match.base import Features, Matches, mutual_nearest
 from roadreg.match.registry import MATCHERS, make_matcher
 

@@ -11,12 +11,21 @@ class Features:
     keypoints_px: np.ndarray  # (N, 2) float64 (u, v) in the image they came from, OpenCV pixel centres
     descriptors: np.ndarray  # (N, D) float32, L2-normalised
     scores: np.ndarray  # (N,) float32, detector confidence
+    image_size: tuple[int, int] | None = None  # (width, height) of the image; matchers that normalise need it
 
     def __len__(self) -> int:
         return int(self.keypoints_px.shape[0])
 
     def select(self, keep: np.ndarray) -> Features:
-        return Features(self.keypoints_px[keep], self.descriptors[keep], self.scores[keep])
+        return Features(self.keypoints_px[keep], self.descriptors[keep], self.scores[keep], self.image_size)
+
+    def within(self, mask: np.ndarray | None) -> Features:
+        """The features whose nearest pixel is True in the (H, W) mask (all of them for None)."""
+        if mask is None:
+            return self
+        h, w = mask.shape
+        uv = np.round(self.keypoints_px).astype(int)
+        return self.select(mask[np.clip(uv[:, 1], 0, h - 1), np.clip(uv[:, 0], 0, w - 1)])
 
 
 @dataclass(frozen=True)

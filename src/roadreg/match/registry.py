@@ -10,20 +10,25 @@ MATCHERS = ("auto", "xfeat", "sift", "aliked-lightglue")
 
 
 def make_matcher(name: str = "auto"):
-    """A matcher with `features(gray, mask)` and `match(f0, f1)`; raises ModelError if its model is unusable."""
+    """A matcher with `features(gray, mask)` and `match(f0, f1)`; raises ModelError if its model is unusable.
+
+    'auto' prefers XFeat (on real renders it matched as well as ALIKED + LightGlue or better, at a tenth
+    of the time), then ALIKED + LightGlue, then SIFT."""
+    from roadreg.match.aliked_lightglue import AlikedLightGlueMatcher
     from roadreg.match.sift import SiftMatcher
     from roadreg.match.xfeat import XFeatMatcher
 
     if name not in MATCHERS:
         raise InputError(f"unknown matcher {name!r}; expected one of {', '.join(MATCHERS)}")
+    learned = {"xfeat": XFeatMatcher, "aliked-lightglue": AlikedLightGlueMatcher}
     if name == "sift":
         return SiftMatcher()
-    if name == "xfeat":
-        return XFeatMatcher()
-    if name == "aliked-lightglue":
-        raise ModelError("ALIKED + LightGlue is not exported in this build yet; use --matcher xfeat or sift")
-    try:
-        return XFeatMatcher()
-    except ModelError as exc:
-        log.warning("learned matcher unavailable (%s); falling back to SIFT", exc)
-        return SiftMatcher()
+    if name in learned:
+        return learned[name]()
+    for make in learned.values():
+        try:
+            return make()
+        except ModelError as exc:
+            log.warning("learned matcher unavailable (%s)", exc)
+    log.warning("falling back to SIFT")
+    return SiftMatcher()

@@ -51,10 +51,7 @@ class XFeatMatcher:
         desc = _sample(feats[0], xs.astype(np.float64), ys.astype(np.float64), w32, h32)
         desc /= np.maximum(np.linalg.norm(desc, axis=1, keepdims=True), 1e-12)
         uv = np.stack([(xs + 0.5) * w / w32 - 0.5, (ys + 0.5) * h / h32 - 0.5], axis=1)
-        if mask is not None:
-            inside = mask[np.clip(np.round(uv[:, 1]).astype(int), 0, h - 1), np.clip(np.round(uv[:, 0]).astype(int), 0, w - 1)]
-            uv, desc, score = uv[inside], desc[inside], score[inside]
-        return Features(uv, desc.astype(np.float32), score.astype(np.float32))
+        return Features(uv, desc.astype(np.float32), score.astype(np.float32), (w, h)).within(mask)
 
     def match(self, f0: Features, f1: Features) -> Matches:
         return mutual_nearest(f0.descriptors, f1.descriptors, min_similarity=self.min_similarity)

@@ -1,0 +1,97 @@
+"""What `roadreg register` writes: result.json (the contract's schema), overlay.png and compare.png."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from roadreg import __version__
+from roadreg.camera import Camera
+from roadreg.edges import line_segments
+from roadreg.io.atomic import write_text
+from roadreg.io.images import write_image
+from roadreg.pipeline.register import Registration
+from roadreg.pose import Pose
+from roadreg.render import Renderer
+from roadreg.render.fill import fill_holes
+
+OVERLAY_SIDE = 1920  # overlays and comparisons are drawn at this longer side at most (px)
+GREEN = (0, 255, 0)
+MIN_SEGMENT = 0.01  # overlay line segments at least this fraction of the longer image side
+
+
+def result_dict(reg: Registration, inputs: dict, timings_s: dict) -> dict:
+    """result.json: success, reason, the pose both ways, the centre, quality, timings, inputs, version."""
+    pose = reg.pose
+    return {
+        "success": reg.success,
+        "reason": reg.reason,
+        "T_cam_from_world": None if pose is None else pose.T_cam_from_world.tolist(),
+        "T_world_from_cam": None if pose is None else pose.T_world_from_cam.tolist(),
+        "camera_centre": None if pose is None else pose.centre_world.tolist(),
+        "quality": reg.quality(),
+        "timings_s": {k: round(float(v), 3) for k, v in timings_s.items()},
+        "inputs": inputs,
+        "version": f"roadreg {__version__}",
+    }
+
+
+def write_result(path: str | Path, result: dict) -> None:
+    write_text(path, json.dumps(result, indent=2) + "\n")
+
+
+def _display(camera: Camera, photo_bgr: np.ndarray) -> tuple[Camera, np.ndarray]:
+    scale = min(1.0, OVERLAY_SIDE / max(camera.size))
+    if scale == 1.0:
+        return camera, photo_bgr
+    cam = camera.scaled(scale)
+    return cam, cv2.resize(photo_bgr, cam.size, interpolation=cv2.INTER_AREA)
+
+
+def _as_bgr8(image: np.ndarray) -> np.ndarray:
+    if image.dtype != np.uint8:
+        image = np.clip(image.astype(np.float32) / (65535.0 if image.dtype == np.uint16 else 1.0) * 255, 0, 255).astype(np.uint8)
+    return cv2.cvtColor(image, cv2.COLOR_GRAY2BGR) if image.ndim == 2 else image[..., :3]
+
+
+def overlay_image(renderer: Renderer, camera: Camera, photo: np.ndarray, pose: Pose | None, reason: str | None) -> np.ndarray:
+    """The photo with the cloud's line segments (of the view rendered at the pose through the camera's own
+    lens) in green;
+    without a pose, the photo with the reason written on it."""
+    cam, bgr = _display(camera, _as_bgr8(photo))
+    out = bgr.copy()
+    if pose is None:
+        cv2.putText(out, "not registered: " + (reason or "")[:90], (10, 30), cv2.FONT_HERSHEY_SIMPLEX,
+                    0.6, (0, 0, 255), 2, cv2.LINE_AA)
+        return out
+    view = renderer.render(cam, pose)
+    segments = line_segments(fill_holes(view.gray, view.valid), MIN_SEGMENT * max(cam.size))
+    for x0, y0, x1, y1 in segments:
+        mid = int(round((y0 + y1) / 2)), int(round((x0 + x1) / 2))
+        if view.valid[min(mid[0], cam.height - 1), min(mid[1], cam.width - 1)]:  # not the render's hole borders
+            cv2.line(out, (int(round(x0)), int(round(y0))), (int(round(x1)), int(round(y1))), GREEN, 1, cv2.LINE_8)
+    return out
+
+
+def compare_image(renderer: Renderer, camera: Camera, photo: np.ndarray, pose: Pose, cells: int = 8) -> np.ndarray:
+    """A checkerboard of the photo (gray) and the view rendered at the pose: misalignment shows at the seams."""
+    cam, bgr = _display(camera, _as_bgr8(photo))
+    gray = cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY)
+    view = renderer.render(cam, pose).gray_uint8()
+    h, w = gray.shape
+    side = max(h, w) // cells
+    yy, xx = np.mgrid[0:h, 0:w]
+    board = ((yy // side + xx // side) % 2).astype(bool)
+    return np.where(board, view, gray).astype(np.uint8)
+
+
+def write_images(out_dir: Path, renderer: Renderer, camera: Camera, photo: np.ndarray, reg: Registration) -> list[Path]:
+    """overlay.png always; compare.png when there is a pose."""
+    paths = [out_dir / "overlay.png"]
+    write_image(paths[0], overlay_image(renderer, camera, photo, reg.pose, reg.reason))
+    if reg.pose is not None:
+        paths.append(out_dir / "compare.png")
+        write_image(paths[1], compare_image(renderer, camera, photo, reg.pose))
+    return paths

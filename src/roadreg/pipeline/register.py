@@ -1,0 +1,120 @@
+"""Registration of one photo: initial guess from a rough position (or a given pose), then refinement.
+
+The refined pose replaces the initial one only when the view rendered at it resembles the
+photo at least as well (local NCC): refinement can lock onto wrong edges, and the
+similarity is the one check that needs no ground truth.
+"""
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from roadreg.camera import Camera
+from roadreg.initial import InitialGuess, InitialGuessOptions, initial_guess
+from roadreg.pose import Pose
+from roadreg.refine import Refinement, RefineOptions, refine
+from roadreg.render import Renderer
+from roadreg.similarity import local_ncc
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class RegisterOptions:
+    crop_radius_m: float | None = 300.0  # read only the cloud within this of the rough position (None: all)
+    initial: InitialGuessOptions = field(default_factory=InitialGuessOptions)
+    refine: RefineOptions = field(default_factory=RefineOptions)
+    do_refine: bool = True
+    # the similarity check compares renders and the photo at this longer side (px): the refinement's. At 640 px
+    # it could not tell 0.7 deg from the truth on the demo scene (NCC 0.584 vs 0.567); at 1280 px it did (0.479 vs 0.577)
+    check_side: int = 1280
+
+
+@dataclass(frozen=True)
+class Registration:
+    success: bool
+    reason: str | None  # one sentence on failure, None on success
+    pose: Pose | None  # T_cam_from_world; None on failure
+    stage: str = ""  # whose pose is reported: "refine", "initial" or "given"
+    similarity: float = 0.0  # local NCC of the view rendered at the pose with the photo
+    initial: InitialGuess | None = None
+    refinement: Refinement | None = None
+    note: str | None = None  # e.g. why the refined pose was not kept
+    timings_s: dict = field(default_factory=dict)
+
+    def quality(self) -> dict:
+        """The result.json quality block."""
+        q = {"stage": self.stage, "similarity": round(self.similarity, 4), "note": self.note}
+        if self.initial is not None:
+            q.update(initial_inliers=self.initial.inliers, initial_spread=round(self.initial.spread, 4),
+                     initial_rmse_px=_finite(self.initial.rmse_px), initial_strategy=self.initial.strategy,
+                     views_tried=self.initial.tried)
+        if self.refinement is not None:
+            r = self.refinement
+            q.update(refine_success=r.success, refine_reason=r.reason, residual_rms_px=_finite(r.rms_px),
+                     inlier_fraction=round(r.inlier_fraction, 4), edge_samples=r.samples,
+                     sigma_rot_deg=_finite(r.sigma_rot_deg), sigma_trans_m=_finite(r.sigma_trans_m))
+        return q
+
+
+def _finite(v: float) -> float | None:
+    return round(float(v), 5) if np.isfinite(v) else None
+
+
+class _SimilarityCheck:
+    """Local NCC between the photo and the view rendered at a pose, at a fixed working size."""
+
+    def __init__(self, renderer: Renderer, camera: Camera, photo_gray: np.ndarray, side: int):
+        scale = min(1.0, side / max(camera.size))
+        self.renderer = renderer
+        self.camera = camera.scaled(scale) if scale < 1.0 else camera
+        self.photo = cv2.resize(np.asarray(photo_gray, np.float32), self.camera.size, interpolation=cv2.INTER_AREA)
+
+    def __call__(self, pose: Pose, render_options) -> float:
+        view = self.renderer.render(self.camera, pose, render_options)
+        return local_ncc(view.gray, self.photo, view.valid)
+
+
+def register(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, position_world: np.ndarray | None,
+             options: RegisterOptions | None = None, init_pose: Pose | None = None) -> Registration:
+    """The camera's pose (T_cam_from_world) from its photo (H, W) float gray in [0, 1] and a rough position
+    in the world frame, or refined from init_pose when one is given (the position is then not needed)."""
+    opts = options or RegisterOptions()
+    t0 = time.perf_counter()
+    timings: dict[str, float] = {}
+    guess = None
+    if init_pose is None:
+        guess = initial_guess(renderer, camera, photo_gray, np.asarray(position_world, np.float64), opts.initial)
+        timings["initial_guess"] = time.perf_counter() - t0
+        if not guess.success:
+            return Registration(False, f"initial guess failed: {guess.reason}", None, initial=guess, timings_s=timings)
+        start, stage = guess.pose, "initial"
+    else:
+        start, stage = init_pose, "given"
+    check = _SimilarityCheck(renderer, camera, photo_gray, opts.check_side)
+    similarity = check(start, opts.initial.render)
+    pose, note, refinement = start, None, None
+    if opts.do_refine:
+        t1 = time.perf_counter()
+        refinement = refine(renderer, camera, photo_gray, start, opts.refine)
+        timings["refine"] = time.perf_counter() - t1
+        if not refinement.success and stage == "given":  # nothing was verified: no pose to claim
+            return Registration(False, f"refinement from the given pose failed: {refinement.reason}", None,
+                                refinement=refinement, timings_s=timings)
+        if not refinement.success:
+            note = f"refinement failed ({refinement.reason}); the verified initial pose is reported"
+        else:
+            refined_similarity = check(refinement.pose, opts.initial.render)
+            if refined_similarity >= similarity:
+                pose, stage, similarity = refinement.pose, "refine", refined_similarity
+            else:
+                note = (f"the refined pose was not kept: its view resembles the photo less (local NCC "
+                        f"{refined_similarity:.3f} < {similarity:.3f})")
+    timings["register"] = time.perf_counter() - t0
+    if note:
+        log.info("%s", note)
+    return Registration(True, None, pose, stage, similarity, guess, refinement, note, timings)

@@ -1,0 +1,197 @@
+"""End to end on synthetic scenes (CPU): register, evaluate, locate, batch with resume, and bad inputs."""
+import json
+import shutil
+
+import cv2
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from roadreg.cli.main import cli
+from roadreg.evaluate import pose_errors
+from roadreg.io import read_camera, read_cloud, read_pose
+from roadreg.locate import locate
+from roadreg.pipeline import read_manifest
+from roadreg.render import Renderer
+from roadreg.synth import SynthOptions, make_scene
+
+OPTS = SynthOptions(width=960, height=540, points=600_000)
+
+
+def invoke(*args):
+    return CliRunner().invoke(cli, [str(a) for a in args])
+
+
+@pytest.fixture(scope="module")
+def scene(tmp_path_factory):
+    out = tmp_path_factory.mktemp("scene") / "intersection"
+    make_scene("intersection", 1, out, OPTS)
+    return out
+
+
+def position_arg(scene_dir) -> str:
+    return ",".join(str(v) for v in json.loads((scene_dir / "scene.json").read_text())["rough_position"])
+
+
+@pytest.fixture(scope="module")
+def registered(scene, tmp_path_factory):
+    out = tmp_path_factory.mktemp("reg")
+    r = invoke("register", "--image", scene / "image.png", "--cloud", scene / "cloud.laz", "--camera",
+               scene / "camera.json", "--position", position_arg(scene), "--out", out, "--device", "cpu")
+    return r, out
+
+
+def test_register_writes_the_contract_outputs_and_a_good_pose(scene, registered):
+    r, out = registered
+    assert r.exit_code == 0, r.output
+    result = json.loads((out / "result.json").read_text())
+    assert result["success"] is True and result["reason"] is None
+    T = np.array(result["T_cam_from_world"])
+    assert np.allclose(T @ np.array(result["T_world_from_cam"]), np.eye(4), atol=1e-6)  # translations of 1e6 m: float64 rounding
+    assert np.allclose(result["camera_centre"], read_pose(out / "result.json").centre_world)
+    assert set(result["timings_s"]) >= {"load", "initial_guess", "refine", "total"}
+    assert result["inputs"]["position"] == [float(v) for v in position_arg(scene).split(",")]
+    assert result["version"].startswith("roadreg ")
+    q = result["quality"]
+    assert q["stage"] == "refine" and q["initial_inliers"] >= 25 and q["residual_rms_px"] < 2.0
+    e = pose_errors(read_pose(out / "result.json"), read_pose(scene / "gt.json"))
+    assert e["rotation_deg"] < 0.6 and e["centre_m"] < 0.2  # measured 0.38 deg, 0.11 m (initial guess ~0.7 deg)
+    for name in ("overlay.png", "compare.png"):
+        img = cv2.imread(str(out / name))
+        assert img.shape[:2] == (540, 960)
+    overlay = cv2.imread(str(out / "overlay.png"))
+    assert (np.all(overlay == (0, 255, 0), axis=2)).mean() > 0.002  # the cloud's line segments drawn in green
+
+
+def test_evaluate_prints_pose_and_cone_errors(scene, registered):
+    _, out = registered
+    r = invoke("evaluate", "--result", out / "result.json", "--gt", scene / "gt.json", "--scene", scene,
+               "--json", "--device", "cpu")
+    assert r.exit_code == 0, r.output
+    e = json.loads(r.output[r.output.index("{"):])
+    direct = pose_errors(read_pose(out / "result.json"), read_pose(scene / "gt.json"))
+    assert e["rotation_deg"] == pytest.approx(direct["rotation_deg"]) and e["centre_m"] == pytest.approx(direct["centre_m"])
+    assert np.linalg.norm(e["centre_xyz_m"]) == pytest.approx(e["centre_m"])
+    assert e["cones"]["pairs"] == 15 and e["cones"]["median_pct"] < 2.0  # measured 0.5 %
+    text = invoke("evaluate", "--result", out / "result.json", "--gt", scene / "gt.json")
+    assert text.exit_code == 0 and "rotation error:" in text.output and "centre error:" in text.output
+
+
+def test_locate_finds_the_cones_at_the_true_pose(scene):
+    """The application: a pixel (a cone's base) -> its 3D point on the ground, within a few cm at the true pose."""
+    meta = json.loads((scene / "scene.json").read_text())
+    px = np.array([c["pixel"] for c in meta["cones"]])
+    world = np.array([c["world"] for c in meta["cones"]])
+    renderer = Renderer(read_cloud(scene / "cloud.laz"), device="cpu")
+    gt = read_pose(scene / "gt.json")
+    found = locate(renderer, read_camera(scene / "camera.json"), gt, px)
+    err = np.linalg.norm(np.array([f.xyz_world for f in found]) - world, axis=1)
+    assert np.median(err) < 0.05 and err.max() < 0.15  # cm-level range noise of the survey, at 15-30 m
+    assert found[0].distance_m == pytest.approx(np.linalg.norm(world[0] - gt.centre_world), abs=0.15)
+    r = invoke("locate", "--result", scene / "gt.json", "--cloud", scene / "cloud.laz", "--camera", scene / "camera.json",
+               "--pixel", f"{px[0][0]},{px[0][1]}", "--json", "--device", "cpu")
+    assert r.exit_code == 0, r.output
+    line = json.loads(r.output.strip().splitlines()[-1])
+    assert np.linalg.norm(np.array(line["xyz_world"]) - world[0]) < 0.15
+    r = invoke("locate", "--result", scene / "gt.json", "--cloud", scene / "cloud.laz", "--camera", scene / "camera.json",
+               "--pixel", "5000,10", "--device", "cpu")
+    assert r.exit_code == 2 and "outside the 960x540 image" in r.output
+
+
+def test_register_refuses_low_texture_with_exit_1(tmp_path):
+    scene = tmp_path / "flat"
+    make_scene("low-texture", 1, scene, SynthOptions(width=640, height=360, points=200_000))
+    out = tmp_path / "reg"
+    out.mkdir()
+    (out / "result.json").write_text("old")
+    r = invoke("register", "--image", scene / "image.png", "--cloud", scene / "cloud.laz", "--camera",
+               scene / "camera.json", "--position", position_arg(scene), "--out", out, "--device", "cpu")
+    assert r.exit_code == 1, r.output
+    result = json.loads((out / "result.json").read_text())
+    assert result["success"] is False and result["T_cam_from_world"] is None and len(result["reason"]) > 20
+    assert (out / "overlay.png").exists() and not (out / "compare.png").exists()
+    e = invoke("evaluate", "--result", out / "result.json", "--gt", scene / "gt.json")
+    assert e.exit_code == 2 and "holds no pose" in e.output
+
+
+def test_bad_inputs_exit_2_and_write_nothing(scene, tmp_path):
+    out = tmp_path / "never"
+    base = ["register", "--image", scene / "image.png", "--cloud", scene / "cloud.laz", "--camera", scene / "camera.json",
+            "--out", out, "--device", "cpu"]
+    cases = [
+        (base + ["--position", "1,2"], "three numbers X,Y,Z"),
+        (base, "needs --position"),
+        ([a if a != scene / "image.png" else tmp_path / "missing.png" for a in base] + ["--position", "0,0,0"], "missing.png: no such file"),
+    ]
+    small = tmp_path / "small.png"
+    cv2.imwrite(str(small), np.zeros((100, 100, 3), np.uint8))
+    cases.append(([a if a != scene / "image.png" else small for a in base] + ["--position", "0,0,0"], "image is 100x100 but the camera is 960x540"))
+    for args, message in cases:
+        r = invoke(*args)
+        assert r.exit_code == 2, r.output
+        assert message in r.output and "Traceback" not in r.output
+        assert len(r.output.strip().splitlines()) == 1
+    assert not out.exists()
+
+
+def test_init_pose_refines_from_a_given_pose(scene, tmp_path):
+    from roadreg.io import write_pose
+
+    gt = read_pose(scene / "gt.json")
+    start = gt.perturbed(np.array([0.05, -0.04, 0.03, 0.004, -0.006, 0.003]))  # about 0.45 deg and 0.07 m
+    write_pose(tmp_path / "start.json", start)
+    out = tmp_path / "reg"
+    r = invoke("register", "--image", scene / "image.png", "--cloud", scene / "cloud.laz", "--camera", scene / "camera.json",
+               "--init-pose", tmp_path / "start.json", "--out", out, "--device", "cpu")
+    assert r.exit_code == 0, r.output
+    result = json.loads((out / "result.json").read_text())
+    assert "initial_guess" not in result["timings_s"] and "initial_inliers" not in result["quality"]
+    refined = read_pose(out / "result.json")
+    assert result["quality"]["stage"] in ("refine", "given")
+    if result["quality"]["stage"] == "refine":  # kept only when its view resembles the photo at least as well
+        assert refined.rotation_error_deg(gt) < start.rotation_error_deg(gt) + 0.05
+
+
+def test_batch_registers_three_cameras_once_and_resumes(scene, tmp_path):
+    pos = [float(v) for v in position_arg(scene).split(",")]
+    shutil.copy(scene / "image.png", tmp_path / "a.png")
+    cams = [{"name": "cam-a", "image": "a.png", "camera": str(scene / "camera.json"), "position": pos},
+            {"name": "cam-b", "image": str(scene / "image.png"), "camera": str(scene / "camera.json"), "position": pos},
+            {"name": "cam-c", "image": "missing.png", "camera": str(scene / "camera.json"), "position": pos}]
+    manifest = tmp_path / "manifest.json"
+    manifest.write_text(json.dumps({"cloud": str(scene / "cloud.laz"), "cameras": cams}))
+    out = tmp_path / "out"
+    r = invoke("batch", manifest, "--out", out, "--device", "cpu", "--no-refine")
+    assert r.exit_code == 1, r.output  # cam-c has no image
+    rows = (out / "summary.csv").read_text().splitlines()
+    assert len(rows) == 4 and "cam-c,bad input" in rows[3] and "missing.png: no such file" in rows[3]
+    a, b = (json.loads((out / n / "result.json").read_text()) for n in ("cam-a", "cam-b"))
+    assert a["success"] and b["success"]
+    assert a["T_cam_from_world"] == b["T_cam_from_world"]  # same photo, same cloud: deterministic
+    # resume: cam-a and cam-b are done; an interrupted cam-b (no result.json) is redone
+    mtime = (out / "cam-a" / "result.json").stat().st_mtime_ns
+    (out / "cam-b" / "result.json").unlink()
+    r = invoke("batch", manifest, "--out", out, "--device", "cpu", "--no-refine")
+    assert "done earlier" in r.output and (out / "cam-a" / "result.json").stat().st_mtime_ns == mtime
+    assert json.loads((out / "cam-b" / "result.json").read_text())["T_cam_from_world"] == a["T_cam_from_world"]
+
+
+def test_manifest_errors_name_the_camera(tmp_path):
+    bad = tmp_path / "m.json"
+    bad.write_text(json.dumps({"cloud": "c.laz", "cameras": [{"name": "x", "image": "i.png", "camera": "c.json"}]}))
+    with pytest.raises(Exception, match="camera 'x': give 'position' or 'init_pose'"):
+        read_manifest(bad)
+    bad.write_text(json.dumps({"cloud": "c.laz", "cameras": [{"name": "../up", "image": "i", "camera": "c", "position": [0, 0, 0]}]}))
+    r = invoke("batch", bad, "--out", tmp_path / "o")
+    assert r.exit_code == 2 and "unique folder name" in r.output
+
+
+def test_demo_registers_a_synthetic_scene_end_to_end(tmp_path):
+    r = invoke("demo", "--out", tmp_path, "--device", "cpu")
+    assert r.exit_code == 0, r.output
+    assert "intersection seed 1: registered" in r.output and "pose error:" in r.output
+    summary = json.loads((tmp_path / "evaluation.json").read_text())
+    assert summary["errors"]["rotation_deg"] < 0.5 and summary["errors"]["centre_m"] < 0.2  # measured 0.16 deg, 0.04 m
+    assert summary["errors"]["cones"]["median_pct"] < 2.0
+    for name in ("result.json", "overlay.png", "compare.png"):
+        assert (tmp_path / "registration" / name).stat().st_size > 100
