@@ -19,13 +19,13 @@ import numpy as np
 
 from roadreg.camera import Camera
 from roadreg.initial import InitialGuessOptions, initial_guess
-from roadreg.io import read_cloud, read_image
 from roadreg.io.images import to_gray_float
 from roadreg.pose import Pose
 from roadreg.render import Renderer
 from roadreg.synth import SynthOptions, generate_scene
 
-REALDATA = Path(__file__).resolve().parents[2] / "shared" / "realdata"
+from realcases import REALDATA, real_cases
+
 
 
 def run_one(renderer: Renderer, camera: Camera, photo: np.ndarray, position: np.ndarray, truth: Pose,
@@ -76,23 +76,12 @@ def synth(args, opts: InitialGuessOptions) -> None:
 
 
 def real(args, opts: InitialGuessOptions) -> None:
-    cases = json.loads((args.realdata / "cases.json").read_text())["cases"]
-    sources = set(args.sources.split(",")) if args.sources else None
     by_source: dict[str, list[dict]] = {}
-    renderers: dict[str, Renderer] = {}
-    for case in cases:
-        if sources and case["source"] not in sources:
-            continue
-        if case["cloud"] not in renderers:
-            renderers.clear()
-            renderers[case["cloud"]] = Renderer(read_cloud(args.realdata / case["cloud"]), device=args.device)
-        camera = Camera(case["width"], case["height"], np.array(case["K"]), np.array(case["dist"]))
-        photo = to_gray_float(read_image(args.realdata / case["image"]))
-        truth = Pose(np.array(case["T_cam_from_world"]))
+    for rc in real_cases(args.realdata, args.sources, args.device):
         for k in (int(v) for v in args.positions.split(",")):
-            row = run_one(renderers[case["cloud"]], camera, photo, np.array(case["rough_positions"][k]), truth, opts)
-            print(f"  {case['id']} position {k}: {json.dumps(row)}", flush=True)
-            by_source.setdefault(case["source"], []).append(row)
+            row = run_one(rc.renderer, rc.camera, rc.photo, np.array(rc.case["rough_positions"][k]), rc.truth, opts)
+            print(f"  {rc.case['id']} position {k}: {json.dumps(row)}", flush=True)
+            by_source.setdefault(rc.case["source"], []).append(row)
     header()
     for source, rows in by_source.items():
         summarise(source, rows)

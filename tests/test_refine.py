@@ -8,6 +8,7 @@ from roadreg.kernels import reference as ref
 from roadreg.edges import EdgeField
 from roadreg.errors import InputError
 from roadreg.pose import Pose, se3_exp
+from roadreg.io.images import to_gray_float
 from roadreg.refine import RefineOptions, refine
 from roadreg.refine.residuals import EdgeResiduals
 from roadreg.render import Renderer
@@ -100,24 +101,39 @@ def self_scene():
     return s, renderer, fill_holes(view.gray, view.valid)
 
 
-def test_refine_converges_when_the_photo_shows_the_cloud_itself(self_scene):
+@pytest.mark.parametrize("method", ["photometric", "edges"])
+def test_refine_converges_when_the_photo_shows_the_cloud_itself(self_scene, method):
     s, renderer, photo = self_scene
     start = s.pose.perturbed(np.r_[0.0, 0.0, 0.0, np.radians(1.0) * np.array([0.6, 0.0, 0.8])])
     T = start.T_world_from_cam.copy()
     T[:3, 3] += [0.15, -0.1, 0.05]
     start = Pose(np.linalg.inv(T))
-    out = refine(renderer, s.camera, photo, start)
+    out = refine(renderer, s.camera, photo, start, RefineOptions(method=method))
     assert out.success, out.reason
-    # from 1 deg / 0.19 m: measured 0.03 deg / 0.01 m
+    # from 1 deg / 0.19 m: measured 0.03 deg / 0.01 m (edges)
     assert out.pose.rotation_error_deg(s.pose) < 0.15 and out.pose.centre_error_m(s.pose) < 0.05
     assert out.rms_px < 1.5 and out.inlier_fraction > 0.6 and out.sigma_rot_deg < 0.1
 
 
-def test_refine_fails_with_a_reason_when_nothing_lines_up(self_scene):
+def test_photometric_refinement_on_a_synthetic_photo():
+    """The real task: a photo under another sun, with moved cars and lens distortion, from 0.4 deg / 0.15 m
+    (the basin is narrower than that of the line features: from 0.8 deg / 0.3 m it failed in 2 of 4 scenes)."""
+    s = generate_scene("intersection", 2, SynthOptions(width=1280, height=720, points=1_000_000))
+    renderer = Renderer(s.cloud, device="cpu")
+    d = np.r_[0.09, -0.1, 0.07, np.radians(0.4) * np.array([0.48, -0.6, 0.64])]
+    start = s.pose.perturbed(d)
+    out = refine(renderer, s.camera, to_gray_float(s.image_bgr), start)
+    assert out.success, out.reason
+    # measured 0.07-0.08 deg / 0.03 m from the truth and from 0.8 deg / 0.3 m in another direction
+    assert out.pose.rotation_error_deg(s.pose) < 0.15 and out.pose.centre_error_m(s.pose) < 0.06
+
+
+@pytest.mark.parametrize("method,word", [("photometric", "texture"), ("edges", "edge")])
+def test_refine_fails_with_a_reason_when_nothing_lines_up(self_scene, method, word):
     s, renderer, _ = self_scene
     blank = np.full((s.camera.height, s.camera.width), 0.5, np.float32)
-    out = refine(renderer, s.camera, blank, s.pose)
-    assert not out.success and out.pose is None and "edge" in out.reason
+    out = refine(renderer, s.camera, blank, s.pose, RefineOptions(method=method))
+    assert not out.success and out.pose is None and word in out.reason
 
 
 def test_refine_options_are_checked():
@@ -125,6 +141,8 @@ def test_refine_options_are_checked():
         RefineOptions(edges="sam")
     with pytest.raises(InputError, match="levels"):
         RefineOptions(levels=((2.0, 3.0),))
+    with pytest.raises(InputError, match="refinement method"):
+        RefineOptions(method="sam")
 
 
 @pytest.mark.parametrize("method", ["canny", "lsd"])

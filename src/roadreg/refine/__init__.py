@@ -1,5 +1,6 @@
-"""Line-feature refinement of a camera pose on SE(3)."""
-from roadreg.refine.options import RefineOptions
-from roadreg.refine.solve import Refinement, refine
+"""Refinement of a camera pose on SE(3): photometric (direct alignment) or line features."""
+from roadreg.refine.options import REFINE_METHODS, RefineOptions
+from roadreg.refine.report import Refinement
+from roadreg.refine.solve import refine, refine_edges
 
-__all__ = ["RefineOptions", "Refinement", "refine"]
+__all__ = ["REFINE_METHODS", "RefineOptions", "Refinement", "refine", "refine_edges"]

@@ -8,8 +8,15 @@ from roadreg.errors import InputError
 from roadreg.render import RenderOptions
 
 
+REFINE_METHODS = ("photometric", "edges")
+
+
 @dataclass(frozen=True)
 class RefineOptions:
+    # photometric: the view's texture aligned with the photo (direct alignment); edges: point-to-line on photo
+    # edges. On 4 synthetic scenes x 2 starts (truth; 0.8 deg / 0.3 m off) photometric ended 0.27 deg / 0.12 m
+    # from the truth on average, edges 0.73 deg / 0.53 m (benchmarks/RESULTS.md)
+    method: str = "photometric"
     # coarse to fine: (image scale, association radius in px at that scale); each level re-renders
     # and re-lifts the edges; the coarse levels see few, strong edges, so nearest-edge association holds
     levels: tuple[tuple[float, float], ...] = ((0.25, 6.0), (0.5, 5.0), (1.0, 4.0), (1.0, 2.5))
@@ -26,9 +33,20 @@ class RefineOptions:
     converged_deg: float = 0.002  # a round that moves the pose less than this (and converged_m) ends a stage
     converged_m: float = 0.001
     min_samples: int = 50  # fewer associated samples than this: refinement fails
+    # photometric: (image scale, blur px) coarse to fine; at most this many solves per level
+    photometric_levels: tuple[tuple[float, float], ...] = ((0.25, 1.5), (0.5, 1.5), (1.0, 1.0))
+    photometric_rounds: int = 10
+    photometric_samples: int = 30000  # textured pixels of the view lifted to 3D per level
+    gradient_quantile: float = 0.7  # the view's pixels with a normalised gradient above this quantile
+    photometric_f_scale: float = 0.2  # Cauchy scale in normalised intensity (0.5 drifted 0.19-0.24 deg from truth)
+    normalise_px: float = 16.0  # local normalisation window at full scale (px), plus 2 px at any scale
     render: RenderOptions = field(default_factory=RenderOptions)
 
     def __post_init__(self) -> None:
+        if self.method not in REFINE_METHODS:
+            raise InputError(f"unknown refinement method {self.method!r}; expected one of {', '.join(REFINE_METHODS)}")
+        if not self.photometric_levels or any(not (0 < sc <= 1 and b >= 0) for sc, b in self.photometric_levels):
+            raise InputError(f"photometric_levels must be (scale in (0, 1], blur >= 0) pairs, got {self.photometric_levels}")
         if self.edges not in EDGE_METHODS:
             raise InputError(f"unknown edge extractor {self.edges!r}; expected one of {', '.join(EDGE_METHODS)}")
         if not self.levels or any(not (0 < sc <= 1 and r > 0) for sc, r in self.levels):

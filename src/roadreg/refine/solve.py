@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import logging
 import time
-from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
@@ -12,47 +11,18 @@ from scipy.optimize import least_squares
 
 from roadreg.camera import Camera
 from roadreg.edges import EdgeField, edge_mask, sample_edges, view_edge_mask
-from roadreg.pose import Pose, rotation_angle_deg, se3_exp
+from roadreg.pose import Pose, se3_exp
+from roadreg.refine.geometry import moved, sigmas, working_view
 from roadreg.refine.options import RefineOptions
+from roadreg.refine.photometric import refine_photometric
+from roadreg.refine.report import Refinement
 from roadreg.refine.residuals import EdgeResiduals
 from roadreg.render import Renderer
 
 log = logging.getLogger(__name__)
 
 
-@dataclass(frozen=True)
-class Refinement:
-    success: bool
-    reason: str | None
-    pose: Pose | None  # T_cam_from_world; None on failure
-    rms_px: float = float("inf")  # RMS of the inlier residuals at the working size
-    inlier_fraction: float = 0.0  # of the associated samples at the finest radius
-    samples: int = 0  # associated edge samples at the end
-    sigma_rot_deg: float = float("inf")  # 1-sigma rotation uncertainty from J^T J (largest axis)
-    sigma_trans_m: float = float("inf")  # 1-sigma camera-centre uncertainty (largest axis)
-    work_scale: float = 1.0  # working image size / camera size
-    timings_s: dict = field(default_factory=dict)
-
-
-def _working_view(camera: Camera, photo_gray: np.ndarray, work_side: int) -> tuple[Camera, np.ndarray]:
-    """The undistorted pinhole camera (scaled to work_side) and the photo seen by it."""
-    photo = np.asarray(photo_gray, np.float32)
-    if camera.is_distorted:
-        photo, camera = camera.undistort_image(photo)
-    scale = min(1.0, work_side / max(camera.width, camera.height))
-    if scale < 1.0:
-        camera = camera.scaled(scale)
-        photo = cv2.resize(photo, camera.size, interpolation=cv2.INTER_AREA)
-    return camera, photo
-
-
-def _moved(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
-    ca = -a[:3, :3].T @ a[:3, 3]
-    cb = -b[:3, :3].T @ b[:3, 3]
-    return rotation_angle_deg(a[:3, :3], b[:3, :3]), float(np.linalg.norm(ca - cb))
-
-
-def refine(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, initial: Pose,
+def refine_edges(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, initial: Pose,
            options: RefineOptions | None = None) -> Refinement:
     """Refine `initial` (T_cam_from_world) so that the cloud's 3D edges fall on the photo's edges.
 
@@ -61,7 +31,7 @@ def refine(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, initial: 
     """
     opts = options or RefineOptions()
     t0 = time.perf_counter()
-    cam_full, photo_full = _working_view(camera, photo_gray, opts.work_side)
+    cam_full, photo_full = working_view(camera, photo_gray, opts.work_side)
     T = initial.T_cam_from_world.copy()
     cos_max = np.cos(np.radians(opts.max_normal_angle_deg))
     level_cache: dict[float, tuple[Camera, EdgeField]] = {}
@@ -105,7 +75,7 @@ def refine(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, initial: 
                                 jac=lambda d, T0=T_start, r=res: r.evaluate(d, T0)[1], loss=opts.loss,
                                 f_scale=max(opts.f_scale_px, radius / 3.0), method="trf", x_scale="jac", max_nfev=30)
             T = se3_exp(sol.x) @ T_start
-            d_rot, d_pos = _moved(T, T_start)
+            d_rot, d_pos = moved(T, T_start)
             log.debug("scale %.2f radius %.1f px: %d samples, moved %.4f deg %.4f m", scale, radius,
                       int(res.active.sum()), d_rot, d_pos)
             if d_rot < opts.converged_deg and d_pos < opts.converged_m:
@@ -117,7 +87,7 @@ def refine(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, initial: 
         return failed(f"only {int(inl.sum())} edge samples fit the photo within {opts.inlier_px} px", samples=n_active)
     rms = float(np.sqrt(np.mean(r[inl] ** 2)))
     sigma2 = float(np.sum(r[inl] ** 2) / max(int(inl.sum()) - 6, 1))
-    sigma_r, sigma_t = _sigmas(sigma2, J[inl])
+    sigma_r, sigma_t = sigmas(sigma2, J[inl])
     frac = float(inl.mean())
     timings = {"refine": time.perf_counter() - t0}
     log.info("refine: %d samples, %.0f%% inliers, RMS %.2f px, 1-sigma %.3f deg %.3f m, %.1f s",
@@ -125,17 +95,11 @@ def refine(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, initial: 
     return Refinement(True, None, Pose(T), rms, frac, n_active, sigma_r, sigma_t, cam.width / camera.width, timings)
 
 
-def _sigmas(sigma2: float, J: np.ndarray) -> tuple[float, float]:
-    """1-sigma rotation (deg) and camera-centre (m) uncertainty, largest axis, from sigma^2 (J^T J)^-1.
-
-    Under T <- exp(rho, phi) T the centre moves by -R^T rho, so its covariance has the rho block's eigenvalues.
-    """
-    try:
-        cov = sigma2 * np.linalg.inv(J.T @ J)
-    except np.linalg.LinAlgError:
-        return float("inf"), float("inf")
-    if not np.all(np.isfinite(cov)):
-        return float("inf"), float("inf")
-    sigma_t = float(np.sqrt(max(np.max(np.linalg.eigvalsh(cov[:3, :3])), 0.0)))
-    sigma_r = float(np.degrees(np.sqrt(max(np.max(np.linalg.eigvalsh(cov[3:, 3:])), 0.0))))
-    return sigma_r, sigma_t
+def refine(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, initial: Pose,
+           options: RefineOptions | None = None) -> Refinement:
+    """Refine `initial` (T_cam_from_world) against the photo (H, W) float gray in [0, 1] with the method of
+    options.method: "photometric" (roadreg.refine.photometric) or "edges" (line features, this module)."""
+    opts = options or RefineOptions()
+    if opts.method == "photometric":
+        return refine_photometric(renderer, camera, photo_gray, initial, opts)
+    return refine_edges(renderer, camera, photo_gray, initial, opts)

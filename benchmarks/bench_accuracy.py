@@ -1,0 +1,122 @@
+"""Whole-registration accuracy (initial guess + refinement) on synthetic scenes and on the real cases.
+
+    python benchmarks/bench_accuracy.py synth --presets intersection,straight-road --seeds 1,2,3 --positions 3
+    python benchmarks/bench_accuracy.py real --sources hku-mlcc --positions 0,1,2 [--pitches 0,12]
+
+Synthetic: per run the rotation and centre errors, the stage whose pose was kept, and
+the cones' ground-distance errors (max / median / RMSE %); rough positions: the scene's
+own, then uniform +-2 m horizontally, +-0.5 m vertically. Real: rotation and centre
+errors against the case's ground truth. A success outside 5 deg / 2 m counts as wrong.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import time
+from pathlib import Path
+
+import numpy as np
+
+from roadreg.evaluate import cone_distance_errors, pose_errors
+from roadreg.initial import InitialGuessOptions
+from roadreg.io.images import to_gray_float
+from roadreg.pipeline import RegisterOptions, register
+from roadreg.pose import Pose
+from roadreg.render import Renderer
+from roadreg.synth import SynthOptions, generate_scene
+
+from realcases import REALDATA, real_cases
+
+
+
+def run_one(renderer, camera, photo, position, truth: Pose, opts: RegisterOptions) -> dict:
+    t0 = time.perf_counter()
+    reg = register(renderer, camera, photo, position, opts)
+    row = {"success": reg.success, "reason": reg.reason, "stage": reg.stage, "time_s": time.perf_counter() - t0}
+    if reg.pose is not None:
+        e = pose_errors(reg.pose, truth)
+        row.update(rot_deg=e["rotation_deg"], centre_m=e["centre_m"])
+        if reg.initial is not None and reg.initial.pose is not None:
+            row.update(initial_rot_deg=reg.initial.pose.rotation_error_deg(truth),
+                       initial_centre_m=reg.initial.pose.centre_error_m(truth))
+        row["_pose"] = reg.pose
+    return row
+
+
+def summarise(label: str, rows: list[dict]) -> None:
+    ok = [r for r in rows if r["success"]]
+    right = [r for r in ok if r["rot_deg"] < 5 and r["centre_m"] < 2]
+    med = lambda k, rs: statistics.median(r[k] for r in rs) if rs else float("nan")  # noqa: E731
+    mean = lambda k, rs: statistics.fmean(r[k] for r in rs) if rs else float("nan")  # noqa: E731
+    cones = [r["cones_rmse_pct"] for r in right if r.get("cones_rmse_pct") is not None]
+    print(f"| {label} | {len(rows)} | {len(ok)} | {len(ok) - len(right)} | {mean('rot_deg', right):.3f} | "
+          f"{med('rot_deg', right):.3f} | {mean('centre_m', right):.3f} | {med('centre_m', right):.3f} | "
+          f"{statistics.fmean(cones) if cones else float('nan'):.2f} | {med('time_s', rows):.1f} |", flush=True)
+
+
+def header() -> None:
+    print("| set | runs | success | wrong | mean rot deg | median rot deg | mean centre m | median centre m | "
+          "mean cone RMSE % | median time s |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+
+
+def synth(args, opts: RegisterOptions) -> dict[str, list[dict]]:
+    out = {}
+    for preset in args.presets.split(","):
+        rows = []
+        for seed in (int(s) for s in args.seeds.split(",")):
+            s = generate_scene(preset, seed, SynthOptions(width=1280, height=720, points=args.points))
+            renderer = Renderer(s.cloud, device=args.device)
+            photo = to_gray_float(s.image_bgr)
+            rng = np.random.default_rng(seed)
+            for k in range(int(args.positions)):
+                pos = s.rough_position_world if k == 0 else \
+                    s.pose.centre_world + np.r_[rng.uniform(-2, 2, 2), rng.uniform(-0.5, 0.5)]
+                row = run_one(renderer, s.camera, photo, pos, s.pose, opts)
+                pose = row.pop("_pose", None)
+                if pose is not None and len(s.cones_world) >= 2:
+                    c = cone_distance_errors(renderer, s.camera, pose, s.cones_world, s.cones_px)
+                    row.update(cones_max_pct=c["max_pct"], cones_median_pct=c["median_pct"], cones_rmse_pct=c["rmse_pct"])
+                print(f"  {preset} seed {seed} position {k}: {json.dumps(row)}", flush=True)
+                rows.append(row)
+        out[preset] = rows
+    return out
+
+
+def real(args, opts: RegisterOptions) -> dict[str, list[dict]]:
+    out: dict[str, list[dict]] = {}
+    for rc in real_cases(args.realdata, args.sources, args.device):
+        for k in (int(v) for v in args.positions.split(",")):
+            row = run_one(rc.renderer, rc.camera, rc.photo, np.array(rc.case["rough_positions"][k]), rc.truth, opts)
+            row.pop("_pose", None)
+            print(f"  {rc.case['id']} position {k}: {json.dumps(row)}", flush=True)
+            out.setdefault(rc.case["source"], []).append(row)
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("what", choices=["synth", "real"])
+    ap.add_argument("--device", default="auto")
+    ap.add_argument("--matcher", default="auto")
+    ap.add_argument("--presets", default="intersection,straight-road,campus,parking-lot,plaza,low-texture")
+    ap.add_argument("--seeds", default="1,2,3")
+    ap.add_argument("--positions", default="1", help="synth: rough positions per scene; real: indices, e.g. 0,1,2")
+    ap.add_argument("--points", type=int, default=1_000_000)
+    ap.add_argument("--realdata", type=Path, default=REALDATA)
+    ap.add_argument("--sources", default="")
+    ap.add_argument("--pitches", default="", help="virtual camera pitches (deg), default the options'")
+    args = ap.parse_args()
+    initial = InitialGuessOptions(matcher=args.matcher)
+    if args.pitches:
+        initial = InitialGuessOptions(matcher=args.matcher, pitches_deg=tuple(float(p) for p in args.pitches.split(",")))
+    opts = RegisterOptions(initial=initial)
+    groups = synth(args, opts) if args.what == "synth" else real(args, opts)
+    header()
+    for label, rows in groups.items():
+        summarise(label, rows)
+
+
+if __name__ == "__main__":
+    main()

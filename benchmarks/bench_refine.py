@@ -1,0 +1,55 @@
+"""Refinement alone on synthetic scenes: started at the truth (does it stay?) and 0.8 deg / 0.3 m off.
+
+    python benchmarks/bench_refine.py --method photometric
+    python benchmarks/bench_refine.py --method edges
+
+Four scenes (intersection 2, straight-road 1, campus 1, plaza 2; 1280x720, 1 M points);
+the offset's direction is random with the scene's seed. Prints each run and the means.
+"""
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from roadreg.io.images import to_gray_float
+from roadreg.refine import RefineOptions, refine
+from roadreg.render import Renderer
+from roadreg.synth import SynthOptions, generate_scene
+
+SCENES = (("intersection", 2), ("straight-road", 1), ("campus", 1), ("plaza", 2))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--method", default="photometric", choices=["photometric", "edges"])
+    ap.add_argument("--device", default="cpu")
+    args = ap.parse_args()
+    opts = RefineOptions(method=args.method)
+    errors = []
+    for preset, seed in SCENES:
+        s = generate_scene(preset, seed, SynthOptions(width=1280, height=720, points=1_000_000))
+        renderer = Renderer(s.cloud, device=args.device)
+        photo = to_gray_float(s.image_bgr)
+        rng = np.random.default_rng(seed)
+        for start in ("truth", "off"):
+            init = s.pose
+            if start == "off":
+                d = rng.normal(size=6)
+                d[:3] *= 0.3 / np.linalg.norm(d[:3])
+                d[3:] *= np.radians(0.8) / np.linalg.norm(d[3:])
+                init = s.pose.perturbed(d)
+            t0 = time.perf_counter()
+            r = refine(renderer, s.camera, photo, init, opts)
+            e = (r.pose.rotation_error_deg(s.pose), r.pose.centre_error_m(s.pose)) if r.success else (np.nan, np.nan)
+            errors.append(e)
+            print(f"| {preset} {seed} | {start} | {init.rotation_error_deg(s.pose):.2f} deg {init.centre_error_m(s.pose):.2f} m | "
+                  f"{e[0]:.3f} deg {e[1]:.3f} m | {r.rms_px:.2f} | {time.perf_counter() - t0:.1f} |", flush=True)
+    e = np.array(errors)
+    print(f"{args.method}: mean {np.nanmean(e[:, 0]):.3f} deg, {np.nanmean(e[:, 1]):.3f} m; "
+          f"median {np.nanmedian(e[:, 0]):.3f} deg, {np.nanmedian(e[:, 1]):.3f} m")
+
+
+if __name__ == "__main__":
+    main()

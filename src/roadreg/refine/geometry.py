@@ -1,0 +1,42 @@
+"""Shared by the refinements: the undistorted working view, pose change, and uncertainty from J^T J."""
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from roadreg.camera import Camera
+from roadreg.pose import rotation_angle_deg
+
+
+def working_view(camera: Camera, photo_gray: np.ndarray, work_side: int) -> tuple[Camera, np.ndarray]:
+    """The undistorted pinhole camera (scaled to work_side) and the photo seen by it."""
+    photo = np.asarray(photo_gray, np.float32)
+    if camera.is_distorted:
+        photo, camera = camera.undistort_image(photo)
+    scale = min(1.0, work_side / max(camera.width, camera.height))
+    if scale < 1.0:
+        camera = camera.scaled(scale)
+        photo = cv2.resize(photo, camera.size, interpolation=cv2.INTER_AREA)
+    return camera, photo
+
+
+def moved(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
+    ca = -a[:3, :3].T @ a[:3, 3]
+    cb = -b[:3, :3].T @ b[:3, 3]
+    return rotation_angle_deg(a[:3, :3], b[:3, :3]), float(np.linalg.norm(ca - cb))
+
+
+def sigmas(sigma2: float, J: np.ndarray) -> tuple[float, float]:
+    """1-sigma rotation (deg) and camera-centre (m) uncertainty, largest axis, from sigma^2 (J^T J)^-1.
+
+    Under T <- exp(rho, phi) T the centre moves by -R^T rho, so its covariance has the rho block's eigenvalues.
+    """
+    try:
+        cov = sigma2 * np.linalg.inv(J.T @ J)
+    except np.linalg.LinAlgError:
+        return float("inf"), float("inf")
+    if not np.all(np.isfinite(cov)):
+        return float("inf"), float("inf")
+    sigma_t = float(np.sqrt(max(np.max(np.linalg.eigvalsh(cov[:3, :3])), 0.0)))
+    sigma_r = float(np.degrees(np.sqrt(max(np.max(np.linalg.eigvalsh(cov[3:, 3:])), 0.0))))
+    return sigma_r, sigma_t

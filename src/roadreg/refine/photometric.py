@@ -1,0 +1,140 @@
+"""Photometric refinement: the rendered view's textured pixels, lifted to 3D, aligned with the photo.
+
+Direct image alignment on SE(3), coarse to fine. Both images are blurred and locally
+normalised (mean and contrast removed over a window), which takes out exposure and most
+of the survey-vs-photo shading difference. At each level the view is rendered at the
+current pose and its strongest-gradient pixels become fixed 3D samples carrying their
+normalised value v_i; for a pose, sample i projects to p_i and its residual is
+I(p_i) - v_i with I the normalised photo. Linearised at the current projection p0,
+I(p) - v = g . (p - p0) + I(p0) - v with g the photo gradient there: a point-to-line
+residual with normal g through q0 = p0 - g (I(p0) - v) / |g|^2, so the edge
+refinement's Warp kernel (EdgeResiduals) gives residuals and Jacobians; the lines are
+re-linearised between solves. A Cauchy loss keeps shadows and moved cars, which differ
+between survey and photo, from pulling.
+"""
+from __future__ import annotations
+
+import logging
+import time
+
+import cv2
+import numpy as np
+from scipy.optimize import least_squares
+
+from roadreg.camera import Camera
+from roadreg.pose import Pose, se3_exp
+from roadreg.refine.geometry import moved, sigmas, working_view
+from roadreg.refine.options import RefineOptions
+from roadreg.refine.report import Refinement
+from roadreg.refine.residuals import EdgeResiduals
+from roadreg.render import Renderer
+from roadreg.render.fill import fill_holes
+from roadreg.similarity import local_normalise
+
+log = logging.getLogger(__name__)
+CLIP = 3.0  # normalised values are clipped to +-CLIP standard deviations
+
+
+def normalised(gray: np.ndarray, blur_px: float, window_px: float) -> np.ndarray:
+    """Blurred, locally normalised image (float32, about zero mean and unit contrast, clipped)."""
+    g = np.asarray(gray, np.float32)
+    if blur_px > 0:
+        g = cv2.GaussianBlur(g, (0, 0), blur_px)
+    return np.clip(local_normalise(g, window_px, 0.02), -CLIP, CLIP)
+
+
+def _gradient(img: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    return cv2.Sobel(img, cv2.CV_32F, 1, 0, ksize=3) / 8.0, cv2.Sobel(img, cv2.CV_32F, 0, 1, ksize=3) / 8.0
+
+
+def _sample(img: np.ndarray, uv: np.ndarray, outside: float) -> np.ndarray:
+    m = uv.astype(np.float32)
+    return cv2.remap(img, m[:, :1].T.copy(), m[:, 1:].T.copy(), cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
+                     borderValue=outside).ravel()
+
+
+class _Level:
+    """The photo at one scale: its camera, normalised image and gradient."""
+
+    def __init__(self, cam_full: Camera, photo_full: np.ndarray, scale: float, blur_px: float, opts: RefineOptions):
+        self.camera = cam_full.scaled(scale) if scale < 1.0 else cam_full
+        photo = cv2.resize(photo_full, self.camera.size, interpolation=cv2.INTER_AREA) if scale < 1.0 else photo_full
+        self.blur_px = blur_px
+        self.window_px = opts.normalise_px * scale + 2.0
+        self.image = normalised(photo, blur_px, self.window_px)
+        self.gx, self.gy = _gradient(self.image)
+
+
+def _lift(renderer: Renderer, level: _Level, T: np.ndarray, opts: RefineOptions, seed: int = 0):
+    """Samples of the view rendered at T: (EdgeResiduals over their world points, their normalised values)."""
+    view = renderer.render(level.camera, Pose(T), opts.render)
+    img = normalised(fill_holes(view.gray, view.valid), level.blur_px, level.window_px)
+    gx, gy = _gradient(img)
+    mag = np.hypot(gx, gy)
+    inner = cv2.erode(view.valid.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0  # no hole or border edges
+    if inner.sum() < opts.min_samples:
+        return None, None
+    rows, cols = np.nonzero(inner & (mag > np.quantile(mag[inner], opts.gradient_quantile)))
+    if rows.size > opts.photometric_samples:
+        keep = np.sort(np.random.default_rng(seed).choice(rows.size, opts.photometric_samples, replace=False))
+        rows, cols = rows[keep], cols[keep]
+    res = EdgeResiduals(view.xyz_world[rows, cols], level.camera, renderer.cloud.origin, renderer.device)
+    return res, img[rows, cols].astype(np.float64)
+
+
+def _linearise(res: EdgeResiduals, values: np.ndarray, level: _Level, T: np.ndarray) -> np.ndarray:
+    """Fix each sample's line at its projection under T; returns the gradient norms (0 where inactive)."""
+    uv, front = res.project(T)
+    err = _sample(level.image, uv, np.nan) - values
+    g = np.stack([_sample(level.gx, uv, 0.0), _sample(level.gy, uv, 0.0)], 1).astype(np.float64)
+    g2 = np.sum(g * g, axis=1)
+    active = front & np.isfinite(err) & (g2 > 1e-4)
+    step = np.where(active, np.nan_to_num(err) / np.maximum(g2, 1e-4), 0.0)
+    res.set_lines(uv - g * step[:, None], g, active)
+    return np.where(active, np.sqrt(g2), 0.0)
+
+
+def refine_photometric(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, initial: Pose,
+                       options: RefineOptions | None = None) -> Refinement:
+    """Refine `initial` (T_cam_from_world) by aligning the rendered view's texture with the photo (H, W) float
+    gray in [0, 1], the camera's own image; the work is done on the undistorted photo (a pinhole camera)."""
+    opts = options or RefineOptions()
+    t0 = time.perf_counter()
+    cam_full, photo_full = working_view(camera, photo_gray, opts.work_side)
+    T = initial.T_cam_from_world.copy()
+    res = values = level = None
+    for scale, blur_px in opts.photometric_levels:
+        level = _Level(cam_full, photo_full, scale, blur_px, opts)
+        res, values = _lift(renderer, level, T, opts)
+        if res is None or res.n < opts.min_samples:
+            return Refinement(False, f"the view rendered at scale {scale} has fewer than {opts.min_samples} textured "
+                              "pixels", None, timings_s={"refine": time.perf_counter() - t0})
+        for _ in range(opts.photometric_rounds):
+            if np.count_nonzero(_linearise(res, values, level, T)) < opts.min_samples:
+                return Refinement(False, f"fewer than {opts.min_samples} rendered pixels land on the photo with "
+                                  f"texture at scale {scale}: the pose is too far off", None,
+                                  timings_s={"refine": time.perf_counter() - t0})
+            T_start = T
+            sol = least_squares(lambda d, T0=T_start: res.evaluate(d, T0)[0], np.zeros(6),
+                                jac=lambda d, T0=T_start: res.evaluate(d, T0)[1], loss="cauchy",
+                                f_scale=opts.photometric_f_scale, method="trf", x_scale="jac", max_nfev=20)
+            T = se3_exp(sol.x) @ T_start
+            d_rot, d_pos = moved(T, T_start)
+            log.debug("photometric scale %.3f: %d samples, moved %.4f deg %.4f m", scale, int(res.active.sum()),
+                      d_rot, d_pos)
+            if d_rot < opts.converged_deg and d_pos < opts.converged_m:
+                break
+    g = _linearise(res, values, level, T)
+    r, J = res.evaluate(np.zeros(6), T)
+    r_px = r / g[res.active]  # intensity residual over the gradient: the misalignment along it (px)
+    inl = np.abs(r_px) < opts.inlier_px
+    if inl.sum() < max(opts.min_samples, 7):
+        return Refinement(False, f"only {int(inl.sum())} rendered pixels fit the photo within {opts.inlier_px} px",
+                          None, samples=int(res.active.sum()), timings_s={"refine": time.perf_counter() - t0})
+    sigma_r, sigma_t = sigmas(float(np.sum(r[inl] ** 2) / max(int(inl.sum()) - 6, 1)), J[inl])
+    timings = {"refine": time.perf_counter() - t0}
+    rms = float(np.sqrt(np.mean(r_px[inl] ** 2)))
+    log.info("photometric refine: %d samples, %.0f%% inliers, RMS %.2f px, 1-sigma %.3f deg %.3f m, %.1f s",
+             int(res.active.sum()), 100 * inl.mean(), rms, sigma_r, sigma_t, timings["refine"])
+    return Refinement(True, None, Pose(T), rms, float(inl.mean()), int(res.active.sum()), sigma_r, sigma_t,
+                      level.camera.width / camera.width, timings)
