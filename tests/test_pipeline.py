@@ -125,7 +125,7 @@ def test_bad_inputs_exit_2_and_write_nothing(scene, tmp_path):
     ]
     small = tmp_path / "small.png"
     cv2.imwrite(str(small), np.zeros((100, 100, 3), np.uint8))
-    cases.append(([a if a != scene / "image.png" else small for a in base] + ["--position", "0,0,0"], "image is 100x100 but the camera is 960x540"))
+    cases.append(([a if a != scene / "image.png" else small for a in base] + ["--position", "0,0,0"], "image is 100x100 but the camera file says 960x540"))
     for args, message in cases:
         r = invoke(*args)
         assert r.exit_code == 2, r.output

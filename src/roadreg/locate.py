@@ -1,9 +1,10 @@
 """Pixels -> 3D points of the cloud at a registered pose: where a detected vehicle stands, and how far.
 
 The view is rendered at the pose through the camera's own lens; a pixel's point is the
-intersection of its exact (sub-pixel) ray with a plane fitted robustly to the rendered
-points of the 7 x 7 pixels around it, so that positions do not snap to pixel centres
-and a single badly fitted render pixel does not decide them.
+intersection of its exact (sub-pixel) ray with the plane of the surface it shows, fitted
+robustly to the rendered points of the 7 x 7 pixels around it, so that positions do not
+snap to pixel centres and neither a badly fitted render pixel nor a nearer object in
+the window decides them.
 """
 from __future__ import annotations
 
@@ -17,7 +18,8 @@ from roadreg.pose import Pose
 from roadreg.render import Renderer
 
 WINDOW_PX = 3  # half side of the window whose rendered points give the surface at a pixel
-FOREGROUND_M = 0.5  # window points farther than this behind the nearest belong to another surface
+SEED_DEPTH_M = 0.3  # the centre surface: the 3 x 3 centre points within this depth of the pixel's own
+SURFACE_TOL_M = 0.03  # window points this close to the centre surface belong to it (range noise 1-3 cm)
 
 
 @dataclass(frozen=True)
@@ -56,23 +58,33 @@ def locate(renderer: Renderer, camera: Camera, pose: Pose, pixels_uv: np.ndarray
 
 
 def _surface_near(view, u: float, v: float, pose: Pose) -> tuple[np.ndarray, np.ndarray] | None:
-    """A plane (point, unit normal; camera frame) through the rendered points of the window around (u, v),
-    fitted robustly: a few pixels of a render carry plane-fit outliers (up to tens of cm on oblique ground),
-    which would otherwise decide a single pixel's point."""
+    """The plane (point, unit normal; camera frame) of the surface the pixel (u, v) shows, from the rendered
+    points of the window around it: fitted first to the 3 x 3 centre pixels at the pixel's own depth, then grown over the
+    window's points that lie on it. A few render pixels carry plane-fit outliers (up to tens of cm on oblique
+    ground), and a nearer object may fill part of the window (a car below a cone): neither may decide."""
     h, w = view.valid.shape
     cx, cy = int(round(u)), int(round(v))
     y0, y1, x0, x1 = max(0, cy - WINDOW_PX), min(h, cy + WINDOW_PX + 1), max(0, cx - WINDOW_PX), min(w, cx + WINDOW_PX + 1)
     ok = view.valid[y0:y1, x0:x1]
     if ok.sum() < 3:
         return None
+    yy, xx = np.mgrid[y0:y1, x0:x1]
     pts = view.xyz_world[y0:y1, x0:x1][ok] @ pose.R.T + pose.t
-    pts = pts[pts[:, 2] <= pts[:, 2].min() + FOREGROUND_M]  # the nearest surface only
-    keep = np.ones(len(pts), bool)
-    for _ in range(3):
-        if keep.sum() < 3:
-            return None
+    ring = np.maximum(np.abs(yy[ok] - cy), np.abs(xx[ok] - cx))
+    z_centre = pts[np.argmin(ring), 2]  # the depth the pixel itself (or its nearest rendered pixel) shows
+    keep = (ring <= 1) & (np.abs(pts[:, 2] - z_centre) <= SEED_DEPTH_M)
+    if keep.sum() < 3:
+        keep = np.abs(pts[:, 2] - z_centre) <= SEED_DEPTH_M
+    if keep.sum() < 3:
+        return None
+    for _ in range(4):
         c = pts[keep].mean(axis=0)
         n = np.linalg.svd(pts[keep] - c)[2][2]
         resid = np.abs((pts - c) @ n)
-        keep = resid <= max(3.0 * 1.4826 * np.median(resid[keep]), 0.005)
+        grown = resid <= max(3.0 * 1.4826 * float(np.median(resid[keep])), SURFACE_TOL_M)
+        if grown.sum() < 3:
+            break
+        keep = grown
     return c, n
+
+

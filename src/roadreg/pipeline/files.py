@@ -10,7 +10,7 @@ import numpy as np
 
 from roadreg.camera import Camera
 from roadreg.cloud import PointCloud
-from roadreg.errors import CameraError, InputError
+from roadreg.errors import InputError
 from roadreg.io import read_camera, read_cloud, read_image, read_pose
 from roadreg.io.images import to_gray_float
 from roadreg.pipeline.outputs import result_dict, write_images, write_result
@@ -42,9 +42,7 @@ def parse_position(text: str) -> np.ndarray:
 def load_photo(image_path: str | Path, camera: Camera) -> np.ndarray:
     """The image as stored, checked against the camera's size."""
     photo = read_image(image_path)
-    h, w = photo.shape[:2]
-    if (w, h) != camera.size:
-        raise CameraError(f"the image is {w}x{h} but the camera is {camera.width}x{camera.height}", image_path)
+    camera.check_image(photo.shape, image_path)
     return photo
 
 

@@ -120,16 +120,30 @@ def _place_camera(rng, layout: Layout, caster: MeshCaster, camera: Camera) -> Po
     raise InputError(f"could not place a camera with a clear view in this scene ({len(layout.mounts)} mounts tried)")
 
 
-def _place_cones(rng, caster: MeshCaster, camera: Camera, pose: Pose, cars, count: int) -> np.ndarray:
-    """Base centres (K, 3) on visible open ground 6-40 m from the camera, 3 m apart, clear of cars."""
+CLEAR_PX = 8  # cones keep this far (image) from the silhouette of anything nearer
+
+
+def _place_cones(rng, caster: MeshCaster, survey: MeshCaster, camera: Camera, pose: Pose, cars, count: int) -> np.ndarray:
+    """Base centres (K, 3) on open ground 6-40 m from the camera, 3 m apart, clear of cars, whose base the
+    camera sees both in the photo scene (caster) and in the survey scene (survey): a survey-only car on or
+    in front of a cone would make the cloud show the car where the photo shows the cone's ground."""
     if count == 0:
         return np.zeros((0, 3))
     uv = np.stack([rng.uniform(0.08, 0.92, 400) * camera.width, rng.uniform(0.35, 0.95, 400) * camera.height], 1)
     dirs = camera.unproject(uv) @ pose.R
     hits = caster.cast(pose.centre_world, dirs)
+    in_survey = survey.cast(pose.centre_world, dirs)
     ground_mat = [k for k, m in enumerate(caster.mesh.materials) if m.kind == GROUND]
     usable = hits.hit & (np.nan_to_num(hits.t) >= 6.0) & (np.nan_to_num(hits.t) <= 40.0)
     usable &= (np.nan_to_num(hits.normal[:, 2]) > 0.999) & np.isin(caster.mesh.face_material[hits.face], ground_mat)
+    usable &= in_survey.hit & (np.abs(np.nan_to_num(in_survey.t, nan=np.inf) - np.nan_to_num(hits.t)) < 0.05)
+    # and nothing nearer within CLEAR_PX of the base in the image, in either scene: a renderer's window that
+    # reaches an object's silhouette shows the object, so a cone there would be located on it
+    for du, dv in ((CLEAR_PX, 0), (-CLEAR_PX, 0), (0, CLEAR_PX), (0, -CLEAR_PX)):
+        around = camera.unproject(uv + [du, dv]) @ pose.R
+        for scene in (caster, survey):
+            t_near = np.nan_to_num(scene.cast(pose.centre_world, around).t, nan=np.inf)
+            usable &= t_near > np.nan_to_num(hits.t) - 1.0
     # the whole cone must be in view: nothing between the camera and its tip or its middle
     for lift in (0.35, 0.7):
         to_tip = hits.point + [0.0, 0.0, lift] - pose.centre_world
@@ -168,14 +182,14 @@ def generate_scene(preset: str, seed: int, options: SynthOptions | None = None) 
     pose_local = _place_camera(rng, layout, base_photo, camera)
     centre = pose_local.centre_world
     forward = pose_local.R[2, :2]
-    cones = _place_cones(rng, base_photo, camera, pose_local, photo_cars, opts.cones)
+    survey_mesh = _mesh(layout, opts.half_extent, survey_cars)
+    add_camera_pole(survey_mesh, centre, forward)
+    survey_caster = MeshCaster(survey_mesh.arrays(), opts.device)
+    cones = _place_cones(rng, base_photo, survey_caster, camera, pose_local, photo_cars + survey_cars, opts.cones)
     add_camera_pole(photo_mesh, centre, forward)
     for c in cones:
         add_traffic_cone(photo_mesh, c)
     photo_caster = MeshCaster(photo_mesh.arrays(), opts.device)
-    survey_mesh = _mesh(layout, opts.half_extent, survey_cars)
-    add_camera_pole(survey_mesh, centre, forward)
-    survey_caster = MeshCaster(survey_mesh.arrays(), opts.device)
     survey_light = Daylight.random(rng, (55.0, 75.0))
     photo_light = Daylight.random(rng, (15.0, 60.0), overcast_p=0.2)
     survey_opts = SurveyOptions(points=opts.points, half_extent=opts.half_extent,
