@@ -108,12 +108,14 @@ def demo(out: str, device: str | None) -> None:
     sys.exit(EXIT_OK if s["success"] else EXIT_FAILED)
 
 
-def register_options(crop_radius: float | None, matcher: str, up: str, no_refine: bool):
+def register_options(crop_radius: float | None, matcher: str, up: str, no_refine: bool, seed: int):
     from roadreg.initial import InitialGuessOptions
     from roadreg.pipeline import RegisterOptions
+    from roadreg.refine import RefineOptions
 
     return RegisterOptions(crop_radius_m=None if crop_radius is not None and crop_radius <= 0 else crop_radius,
-                           initial=InitialGuessOptions(matcher=matcher, up=up), do_refine=not no_refine)
+                           initial=InitialGuessOptions(matcher=matcher, up=up, seed=seed),
+                           refine=RefineOptions(seed=seed), do_refine=not no_refine)
 
 
 def registration_options(f):
@@ -128,6 +130,8 @@ def registration_options(f):
         click.option("--up", type=click.Choice(["z", "detect"]), default="z", show_default=True,
                      help="World up axis: +z, or detected from the ground around the position."),
         click.option("--no-refine", is_flag=True, help="Stop after the initial guess."),
+        click.option("--seed", default=0, show_default=True, type=int,
+                     help="Seed of the random sample subsets and robust fits: same seed, same result."),
         device_option,
     ]):
         f = opt(f)
@@ -142,12 +146,12 @@ def registration_options(f):
 @click.option("--init-pose", type=click.Path(dir_okay=False), help="Start from this pose file: no initial guess.")
 @click.option("--out", required=True, type=click.Path(file_okay=False), help="Output folder.")
 @registration_options
-def register(image, cloud, camera, position, init_pose, out, crop_radius, matcher, up, no_refine, device) -> None:
+def register(image, cloud, camera, position, init_pose, out, crop_radius, matcher, up, no_refine, seed, device) -> None:
     """Find the camera's pose in the cloud: DIR/result.json, overlay.png, compare.png. Exit 1 if not registered."""
     from roadreg.pipeline import parse_position, register_files
 
     pos = parse_position(position) if position is not None else None
-    run = register_files(image, cloud, camera, pos, out, register_options(crop_radius, matcher, up, no_refine),
+    run = register_files(image, cloud, camera, pos, out, register_options(crop_radius, matcher, up, no_refine, seed),
                          device, init_pose)
     r = run.result
     if r["success"]:
@@ -168,13 +172,13 @@ def register(image, cloud, camera, position, init_pose, out, crop_radius, matche
 @click.option("--out", required=True, type=click.Path(file_okay=False), help="Output folder (one subfolder per camera).")
 @click.option("--force", is_flag=True, help="Register again cameras that have a result for the same inputs.")
 @registration_options
-def batch(manifest, out, force, crop_radius, matcher, up, no_refine, device) -> None:
+def batch(manifest, out, force, crop_radius, matcher, up, no_refine, seed, device) -> None:
     """Register every camera of MANIFEST against its one cloud (read once); resumable. Exit 1 if any failed."""
     from roadreg.pipeline import read_manifest, run_batch
 
     n = len(read_manifest(manifest).jobs)
     with click.progressbar(length=n, label="registering", file=sys.stderr) as bar:
-        rows = run_batch(manifest, out, register_options(crop_radius, matcher, up, no_refine), device, force,
+        rows = run_batch(manifest, out, register_options(crop_radius, matcher, up, no_refine, seed), device, force,
                          on_camera=lambda name, status: bar.update(1))
     width = max(len(r["name"]) for r in rows)
     for r in rows:

@@ -157,3 +157,12 @@ def test_edge_extractors_find_a_square_on_any_exposure(method):
         m = edge_mask(square * gain + offset, method)
         near = (np.abs(yy - 30) <= 2) | (np.abs(yy - 89) <= 2) | (np.abs(xx - 40) <= 2) | (np.abs(xx - 119) <= 2)
         assert m.sum() > 150 and np.mean(near[m]) > 0.95
+
+
+def test_refinement_is_deterministic_for_a_seed(self_scene):
+    s, renderer, photo = self_scene
+    start = s.pose.perturbed(np.r_[0.05, 0.0, -0.05, np.radians(0.3), 0.0, 0.0])
+    a, b = (refine(renderer, s.camera, photo, start, RefineOptions(seed=0)) for _ in range(2))
+    assert np.array_equal(a.pose.T_cam_from_world, b.pose.T_cam_from_world)
+    c = refine(renderer, s.camera, photo, start, RefineOptions(seed=1))  # other sample subsets, same answer
+    assert c.pose.rotation_error_deg(a.pose) < 0.05 and c.pose.centre_error_m(a.pose) < 0.02

@@ -35,6 +35,7 @@ class InitialGuessOptions:
     candidates: int = 3  # hypotheses refined by re-rendering
     score_search: bool = True  # if matching the 8 yaws fails: score many low-resolution renders instead
     up: str = "z"  # z (world +z) or detect (ground plane fit around the rough position)
+    seed: int = 0  # of the ground-plane RANSAC and of OpenCV's random state for robust PnP
     render: RenderOptions = field(default_factory=RenderOptions)  # how views are rendered
 
     def __post_init__(self) -> None:

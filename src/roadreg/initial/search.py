@@ -154,7 +154,8 @@ def initial_guess(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, po
     opts = options or InitialGuessOptions()
     t0 = time.perf_counter()
     position = np.asarray(position_world, np.float64)
-    up = np.array([0.0, 0.0, 1.0]) if opts.up == "z" else detect_up(renderer.cloud, position)
+    cv2.setRNGSeed(opts.seed)
+    up = np.array([0.0, 0.0, 1.0]) if opts.up == "z" else detect_up(renderer.cloud, position, seed=opts.seed)
     ctx = _Context(renderer, camera, photo_gray, opts)
     yaws = np.arange(opts.yaws) * 360.0 / opts.yaws
     strategy = "yaw-sweep"

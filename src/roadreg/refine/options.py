@@ -33,6 +33,7 @@ class RefineOptions:
     converged_deg: float = 0.002  # a round that moves the pose less than this (and converged_m) ends a stage
     converged_m: float = 0.001
     min_samples: int = 50  # fewer associated samples than this: refinement fails
+    seed: int = 0  # of the random subsets of samples (the run is deterministic for a given seed)
     # photometric: (image scale, blur px) coarse to fine; at most this many solves per level
     photometric_levels: tuple[tuple[float, float], ...] = ((0.25, 1.5), (0.5, 1.5), (1.0, 1.0))
     photometric_rounds: int = 10

@@ -65,7 +65,7 @@ class _Level:
         self.gx, self.gy = _gradient(self.image)
 
 
-def _lift(renderer: Renderer, level: _Level, T: np.ndarray, opts: RefineOptions, seed: int = 0):
+def _lift(renderer: Renderer, level: _Level, T: np.ndarray, opts: RefineOptions):
     """Samples of the view rendered at T: (EdgeResiduals over their world points, their normalised values)."""
     view = renderer.render(level.camera, Pose(T), opts.render)
     img = normalised(fill_holes(view.gray, view.valid), level.blur_px, level.window_px)
@@ -76,7 +76,7 @@ def _lift(renderer: Renderer, level: _Level, T: np.ndarray, opts: RefineOptions,
         return None, None
     rows, cols = np.nonzero(inner & (mag > np.quantile(mag[inner], opts.gradient_quantile)))
     if rows.size > opts.photometric_samples:
-        keep = np.sort(np.random.default_rng(seed).choice(rows.size, opts.photometric_samples, replace=False))
+        keep = np.sort(np.random.default_rng(opts.seed).choice(rows.size, opts.photometric_samples, replace=False))
         rows, cols = rows[keep], cols[keep]
     res = EdgeResiduals(view.xyz_world[rows, cols], level.camera, renderer.cloud.origin, renderer.device)
     return res, img[rows, cols].astype(np.float64)

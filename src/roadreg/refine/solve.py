@@ -46,7 +46,7 @@ def refine_edges(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, ini
     def lift(cam: Camera, T_now: np.ndarray) -> tuple[EdgeResiduals, np.ndarray]:
         view = renderer.render(cam, Pose(T_now), opts.render)
         mask = view_edge_mask(view, opts.edges, opts.geometric_edges)
-        xyz, uv = sample_edges(view, mask, opts.max_samples)
+        xyz, uv = sample_edges(view, mask, opts.max_samples, seed=opts.seed)
         _, normal, _, _ = EdgeField.from_mask(mask).lookup(uv)
         return EdgeResiduals(xyz, cam, Pose(T_now).centre_world, renderer.device), normal
 
