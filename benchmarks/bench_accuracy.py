@@ -108,10 +108,8 @@ def main() -> None:
     ap.add_argument("--sources", default="")
     ap.add_argument("--pitches", default="", help="virtual camera pitches (deg), default the options'")
     args = ap.parse_args()
-    initial = InitialGuessOptions(matcher=args.matcher)
-    if args.pitches:
-        initial = InitialGuessOptions(matcher=args.matcher, pitches_deg=tuple(float(p) for p in args.pitches.split(",")))
-    opts = RegisterOptions(initial=initial)
+    kw = {"pitches_deg": tuple(float(p) for p in args.pitches.split(","))} if args.pitches else {}
+    opts = RegisterOptions(initial=InitialGuessOptions(matcher=args.matcher, **kw))
     groups = synth(args, opts) if args.what == "synth" else real(args, opts)
     header()
     for label, rows in groups.items():

@@ -108,12 +108,12 @@ def demo(out: str, device: str | None) -> None:
     sys.exit(EXIT_OK if s["success"] else EXIT_FAILED)
 
 
-def register_options(crop_radius: float | None, matcher: str, up: str, no_refine: bool, seed: int):
+def register_options(crop_radius: float, matcher: str, up: str, no_refine: bool, seed: int):
     from roadreg.initial import InitialGuessOptions
     from roadreg.pipeline import RegisterOptions
     from roadreg.refine import RefineOptions
 
-    return RegisterOptions(crop_radius_m=None if crop_radius is not None and crop_radius <= 0 else crop_radius,
+    return RegisterOptions(crop_radius_m=crop_radius if crop_radius > 0 else None,
                            initial=InitialGuessOptions(matcher=matcher, up=up, seed=seed),
                            refine=RefineOptions(seed=seed), do_refine=not no_refine)
 

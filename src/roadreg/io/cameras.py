@@ -10,6 +10,7 @@ import numpy as np
 from roadreg.camera import Camera
 from roadreg.errors import CameraError, InputError
 from roadreg.io.atomic import write_text
+from roadreg.io.common import read_json
 
 _ROS_MODELS = {"pinhole": "pinhole", "plumb_bob": "pinhole", "rational_polynomial": "pinhole", "equidistant": "fisheye", "fisheye": "fisheye"}
 
@@ -38,10 +39,7 @@ def read_camera(path: str | Path, image_size: tuple[int, int] | None = None) -> 
 
 
 def _from_json(path: Path) -> Camera:
-    try:
-        d = json.loads(path.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise CameraError(f"not valid JSON ({exc})", path) from exc
+    d = read_json(path, CameraError)
     missing = [k for k in ("width", "height", "K") if k not in d]
     if missing:
         raise CameraError(f"camera.json lacks {', '.join(missing)}", path)

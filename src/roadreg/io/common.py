@@ -1,7 +1,8 @@
-"""Shared steps of the cloud readers: exact reads, finite checks, cropping."""
+"""Shared steps of the readers: JSON files, exact reads, finite checks, cropping."""
 from __future__ import annotations
 
 import logging
+import json
 from dataclasses import dataclass
 from pathlib import Path
 from typing import BinaryIO
@@ -12,6 +13,17 @@ from roadreg.cloud import PointCloud, default_origin
 from roadreg.errors import FormatError, InputError
 
 log = logging.getLogger(__name__)
+
+
+def read_json(path: str | Path, error: type[InputError] = InputError):
+    """The parsed JSON of a file; a missing file or bad JSON raises `error` naming the file."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError("no such file", path)
+    try:
+        return json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise error(f"not valid JSON ({exc})", path) from exc
 
 
 @dataclass(frozen=True)

@@ -8,18 +8,13 @@ import numpy as np
 
 from roadreg.errors import InputError, PoseError
 from roadreg.io.atomic import write_text
+from roadreg.io.common import read_json
 from roadreg.pose import Pose, quat_wxyz_from_matrix
 
 
 def read_pose(path: str | Path) -> Pose:
     """Any JSON with a 4x4 `T_cam_from_world` (row-major nested lists)."""
-    path = Path(path)
-    if not path.is_file():
-        raise InputError("no such file", path)
-    try:
-        d = json.loads(path.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise PoseError(f"not valid JSON ({exc})", path) from exc
+    d = read_json(path, PoseError)
     if not isinstance(d, dict) or "T_cam_from_world" not in d:
         raise PoseError("no 'T_cam_from_world' key: not a pose file", path)
     if d["T_cam_from_world"] is None:

@@ -28,6 +28,7 @@ import numpy as np
 from roadreg.errors import InputError
 from roadreg.io import read_camera, read_cloud, read_pose
 from roadreg.io.atomic import write_text
+from roadreg.io.common import read_json
 from roadreg.pipeline.files import load_photo, register_loaded
 from roadreg.pipeline.register import RegisterOptions
 from roadreg.render import Renderer
@@ -59,12 +60,7 @@ class Manifest:
 def read_manifest(path: str | Path) -> Manifest:
     """Parse and check a batch manifest; every problem names the manifest and the camera."""
     path = Path(path)
-    if not path.is_file():
-        raise InputError("no such file", path)
-    try:
-        data = json.loads(path.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(f"not valid JSON ({exc})", path) from None
+    data = read_json(path)
     if not isinstance(data, dict) or "cloud" not in data or not isinstance(data.get("cameras"), list) or not data["cameras"]:
         raise InputError('expected {"cloud": ..., "cameras": [...]} with at least one camera', path)
     root = path.parent
@@ -116,8 +112,8 @@ def run_batch(manifest_path: str | Path, out_dir: str | Path, options: RegisterO
     opts = options or RegisterOptions()
     manifest = read_manifest(manifest_path)
     out = Path(out_dir)
-    todo = [j for j in manifest.jobs if force or _done(out, j) is None]
-    todo_names = {j.name for j in todo}
+    done = {} if force else {j.name: r for j in manifest.jobs if (r := _done(out, j)) is not None}
+    todo = [j for j in manifest.jobs if j.name not in done]
     renderer = None
     if todo:
         t0 = time.perf_counter()
@@ -126,7 +122,7 @@ def run_batch(manifest_path: str | Path, out_dir: str | Path, options: RegisterO
                  len(renderer.cloud), time.perf_counter() - t0)
     rows = []
     for job in manifest.jobs:
-        result = None if job.name in todo_names else _done(out, job)
+        result = done.get(job.name)
         status = "done earlier" if result is not None else None
         if result is None:
             try:

@@ -13,8 +13,7 @@ from roadreg.edges import line_segments
 from roadreg.io.atomic import write_text
 from roadreg.io.images import write_image
 from roadreg.pipeline.register import Registration
-from roadreg.pose import Pose
-from roadreg.render import Renderer
+from roadreg.render import Renderer, RenderResult
 from roadreg.render.fill import fill_holes
 
 OVERLAY_SIDE = 1920  # overlays and comparisons are drawn at this longer side at most (px)
@@ -56,42 +55,44 @@ def _as_bgr8(image: np.ndarray) -> np.ndarray:
     return cv2.cvtColor(image, cv2.COLOR_GRAY2BGR) if image.ndim == 2 else image[..., :3]
 
 
-def overlay_image(renderer: Renderer, camera: Camera, photo: np.ndarray, pose: Pose | None, reason: str | None) -> np.ndarray:
-    """The photo with the cloud's line segments (of the view rendered at the pose through the camera's own
-    lens) in green;
-    without a pose, the photo with the reason written on it."""
-    cam, bgr = _display(camera, _as_bgr8(photo))
+def failure_image(bgr: np.ndarray, reason: str | None) -> np.ndarray:
+    """The photo with the reason it could not be registered written on it."""
     out = bgr.copy()
-    if pose is None:
-        cv2.putText(out, "not registered: " + (reason or "")[:90], (10, 30), cv2.FONT_HERSHEY_SIMPLEX,
-                    0.6, (0, 0, 255), 2, cv2.LINE_AA)
-        return out
-    view = renderer.render(cam, pose)
-    segments = line_segments(fill_holes(view.gray, view.valid), MIN_SEGMENT * max(cam.size))
-    for x0, y0, x1, y1 in segments:
-        mid = int(round((y0 + y1) / 2)), int(round((x0 + x1) / 2))
-        if view.valid[min(mid[0], cam.height - 1), min(mid[1], cam.width - 1)]:  # not the render's hole borders
+    cv2.putText(out, "not registered: " + (reason or "")[:90], (10, 30), cv2.FONT_HERSHEY_SIMPLEX,
+                0.6, (0, 0, 255), 2, cv2.LINE_AA)
+    return out
+
+
+def overlay_image(bgr: np.ndarray, view: RenderResult) -> np.ndarray:
+    """The photo (BGR, the view's size) with the line segments of the view rendered at the pose, through the
+    camera's own lens, in green."""
+    out = bgr.copy()
+    h, w = view.valid.shape
+    for x0, y0, x1, y1 in line_segments(fill_holes(view.gray, view.valid), MIN_SEGMENT * max(h, w)):
+        mid_y, mid_x = int(round((y0 + y1) / 2)), int(round((x0 + x1) / 2))
+        if view.valid[min(mid_y, h - 1), min(mid_x, w - 1)]:  # not the render's hole borders
             cv2.line(out, (int(round(x0)), int(round(y0))), (int(round(x1)), int(round(y1))), GREEN, 1, cv2.LINE_8)
     return out
 
 
-def compare_image(renderer: Renderer, camera: Camera, photo: np.ndarray, pose: Pose, cells: int = 8) -> np.ndarray:
-    """A checkerboard of the photo (gray) and the view rendered at the pose: misalignment shows at the seams."""
-    cam, bgr = _display(camera, _as_bgr8(photo))
+def compare_image(bgr: np.ndarray, view: RenderResult, cells: int = 8) -> np.ndarray:
+    """A checkerboard of the photo (gray) and the rendered view: misalignment shows at the seams."""
     gray = cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY)
-    view = renderer.render(cam, pose).gray_uint8()
     h, w = gray.shape
     side = max(h, w) // cells
     yy, xx = np.mgrid[0:h, 0:w]
     board = ((yy // side + xx // side) % 2).astype(bool)
-    return np.where(board, view, gray).astype(np.uint8)
+    return np.where(board, view.gray_uint8(), gray).astype(np.uint8)
 
 
 def write_images(out_dir: Path, renderer: Renderer, camera: Camera, photo: np.ndarray, reg: Registration) -> list[Path]:
-    """overlay.png always; compare.png when there is a pose."""
-    paths = [out_dir / "overlay.png"]
-    write_image(paths[0], overlay_image(renderer, camera, photo, reg.pose, reg.reason))
-    if reg.pose is not None:
-        paths.append(out_dir / "compare.png")
-        write_image(paths[1], compare_image(renderer, camera, photo, reg.pose))
-    return paths
+    """overlay.png always; compare.png when there is a pose (both from one render at the display size)."""
+    cam, bgr = _display(camera, _as_bgr8(photo))
+    overlay = out_dir / "overlay.png"
+    if reg.pose is None:
+        write_image(overlay, failure_image(bgr, reg.reason))
+        return [overlay]
+    view = renderer.render(cam, reg.pose)
+    write_image(overlay, overlay_image(bgr, view))
+    write_image(out_dir / "compare.png", compare_image(bgr, view))
+    return [overlay, out_dir / "compare.png"]

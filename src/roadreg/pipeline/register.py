@@ -29,9 +29,6 @@ class RegisterOptions:
     initial: InitialGuessOptions = field(default_factory=InitialGuessOptions)
     refine: RefineOptions = field(default_factory=RefineOptions)
     do_refine: bool = True
-    # the similarity check compares renders and the photo at this longer side (px): the refinement's. At 640 px
-    # it could not tell 0.7 deg from the truth on the demo scene (NCC 0.584 vs 0.567); at 1280 px it did (0.479 vs 0.577)
-    check_side: int = 1280
 
 
 @dataclass(frozen=True)
@@ -95,7 +92,9 @@ def register(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, positio
         start, stage = guess.pose, "initial"
     else:
         start, stage = init_pose, "given"
-    check = _SimilarityCheck(renderer, camera, photo_gray, opts.check_side)
+    # compared at the refinement's working size: at 640 px the check could not tell 0.7 deg from the truth on the
+    # demo scene (NCC 0.584 vs 0.567); at 1280 px it did (0.479 vs 0.577)
+    check = _SimilarityCheck(renderer, camera, photo_gray, opts.refine.work_side)
     similarity = check(start, opts.initial.render)
     pose, note, refinement = start, None, None
     if opts.do_refine:
