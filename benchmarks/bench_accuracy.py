@@ -1,6 +1,7 @@
 """Whole-registration accuracy (initial guess + refinement) on synthetic scenes and on the real cases.
 
     python benchmarks/bench_accuracy.py synth --presets intersection,straight-road --seeds 1,2,3 --positions 3
+    python benchmarks/bench_accuracy.py synth --size 1280x1024 --points 3000000 --device cuda
     python benchmarks/bench_accuracy.py real --sources hku-mlcc --positions 0,1,2 [--pitches 0,12]
 
 Synthetic: per run the rotation and centre errors, the stage whose pose was kept, and
@@ -18,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from roadreg.device import resolve_device
 from roadreg.evaluate import cone_distance_errors, pose_errors
 from roadreg.initial import InitialGuessOptions
 from roadreg.io.images import to_gray_float
@@ -66,7 +68,9 @@ def synth(args, opts: RegisterOptions) -> dict[str, list[dict]]:
     for preset in args.presets.split(","):
         rows = []
         for seed in (int(s) for s in args.seeds.split(",")):
-            s = generate_scene(preset, seed, SynthOptions(width=1280, height=720, points=args.points))
+            width, height = (int(v) for v in args.size.split("x"))
+            s = generate_scene(preset, seed, SynthOptions(width=width, height=height, points=args.points,
+                                                          device=resolve_device(args.device)))
             renderer = Renderer(s.cloud, device=args.device)
             photo = to_gray_float(s.image_bgr)
             rng = np.random.default_rng(seed)
@@ -104,6 +108,7 @@ def main() -> None:
     ap.add_argument("--seeds", default="1,2,3")
     ap.add_argument("--positions", default="1", help="synth: rough positions per scene; real: indices, e.g. 0,1,2")
     ap.add_argument("--points", type=int, default=1_000_000)
+    ap.add_argument("--size", default="1280x720", help="synth: photo size WxH")
     ap.add_argument("--realdata", type=Path, default=REALDATA)
     ap.add_argument("--sources", default="")
     ap.add_argument("--pitches", default="", help="virtual camera pitches (deg), default the options'")

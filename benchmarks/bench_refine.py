@@ -1,8 +1,9 @@
-"""Refinement alone on synthetic scenes: started at the truth (does it stay?) and 0.8 deg / 0.3 m off.
+"""Refinement alone on synthetic scenes: started at the truth (does it stay?) and 1 deg / 0.5 m off.
 
     python benchmarks/bench_refine.py --method photometric
     python benchmarks/bench_refine.py --method edges
     python benchmarks/bench_refine.py --method photometric --real hku-mlcc,pjlab-sensorscalib
+    python benchmarks/bench_refine.py --method edges --size 1280x1024 --points 3000000 --samples 5000
 
 Four scenes (intersection 2, straight-road 1, campus 1, plaza 2; 1280x720, 1 M points);
 the offset's direction is random with the scene's seed. With --real, the real cases of
@@ -40,8 +41,16 @@ def main() -> None:
     ap.add_argument("--method", default="photometric", choices=["photometric", "edges"])
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--real", default="", help="comma-separated real sources instead of the synthetic scenes")
+    ap.add_argument("--size", default="1280x720", help="synthetic photo size WxH")
+    ap.add_argument("--points", type=int, default=1_000_000, help="synthetic survey points")
+    ap.add_argument("--samples", type=int, default=0, help="3D samples (edges: max_samples; photometric: "
+                    "photometric_samples); 0: the options' default")
     args = ap.parse_args()
-    opts = RefineOptions(method=args.method)
+    kw = {}
+    if args.samples:
+        kw = {"max_samples" if args.method == "edges" else "photometric_samples": args.samples}
+    opts = RefineOptions(method=args.method, **kw)
+    width, height = (int(v) for v in args.size.split("x"))
     errors = []
     if args.real:
         for i, rc in enumerate(real_cases(sources=args.real, device=args.device)):
@@ -50,7 +59,7 @@ def main() -> None:
             d[3:] *= np.radians(1.0) / np.linalg.norm(d[3:])
             errors.append(run(rc.renderer, rc.camera, rc.photo, rc.truth.perturbed(d), rc.truth, opts, rc.case["id"], "1 deg 0.2 m"))
     for preset, seed in ([] if args.real else SCENES):
-        s = generate_scene(preset, seed, SynthOptions(width=1280, height=720, points=1_000_000))
+        s = generate_scene(preset, seed, SynthOptions(width=width, height=height, points=args.points))
         renderer = Renderer(s.cloud, device=args.device)
         photo = to_gray_float(s.image_bgr)
         rng = np.random.default_rng(seed)
@@ -58,8 +67,8 @@ def main() -> None:
             init = s.pose
             if start == "off":
                 d = rng.normal(size=6)
-                d[:3] *= 0.3 / np.linalg.norm(d[:3])
-                d[3:] *= np.radians(0.8) / np.linalg.norm(d[3:])
+                d[:3] *= 0.5 / np.linalg.norm(d[:3])
+                d[3:] *= np.radians(1.0) / np.linalg.norm(d[3:])
                 init = s.pose.perturbed(d)
             errors.append(run(renderer, s.camera, photo, init, s.pose, opts, f"{preset} {seed}", start))
     e = np.array(errors)

@@ -69,6 +69,8 @@ def main() -> None:
     ap.add_argument("--runs", type=int, default=5)
     ap.add_argument("--xi", type=float, default=0.5, help="foreground threshold (the reference's benchmark uses 0.5)")
     ap.add_argument("--weights", default="image", choices=["image", "paper"], help="neighbor shading weights")
+    ap.add_argument("--foreground", default="plane", choices=["plane", "depth"],
+                    help="neighbor foreground (depth: the paper's, as the reference renders)")
     ap.add_argument("--reference", type=Path, default=REFERENCE)
     ap.add_argument("--no-reference", action="store_true")
     ap.add_argument("--json", type=Path)
@@ -121,7 +123,8 @@ def main() -> None:
             z_ours = timed(our_zbuf, wp, reps, args.runs)
             z_ref = timed(ref_zbuf, wp, reps, args.runs) if ref is not None else float("nan")
             for r in (int(v) for v in args.radii.split(",")):
-                opts = RenderOptions(radius=r, xi=args.xi, appearance="intensity", weights=args.weights)
+                opts = RenderOptions(radius=r, xi=args.xi, appearance="intensity", weights=args.weights,
+                                     foreground=args.foreground)
                 ours = timed(lambda: renderer.render_device(camera, pose, opts), wp, reps, args.runs)
                 if ref is not None:
                     def ref_full():
@@ -133,6 +136,7 @@ def main() -> None:
                 else:
                     theirs = float("nan")
                 row = {"device": device, "device_name": name, "points": n, "size": size, "radius": r,
+                       "foreground": args.foreground,
                        "ours_ms": ours * 1e3, "reference_ms": theirs * 1e3, "speedup": theirs / ours,
                        "zbuffer_ms": z_ours * 1e3, "zbuffer_ref_ms": z_ref * 1e3,
                        "zbuffer_gpts_s": n / z_ours / 1e9, "mpix_s": W * H / ours / 1e6, "gpts_s": n / ours / 1e9}

@@ -73,15 +73,18 @@ def info(cloud: str, as_json: bool) -> None:
 @click.option("--mode", type=click.Choice(["neighbor", "direct"]), default="neighbor", show_default=True)
 @click.option("--radius", type=int, default=None, help="Neighbour radius in px (default: adaptive per pixel).")
 @click.option("--xi", type=float, default=RenderOptions.xi, show_default=True, help="Foreground threshold (m).")
+@click.option("--foreground", type=click.Choice(["plane", "depth"]), default=RenderOptions.foreground,
+              show_default=True, help="Window points kept: near the surface's plane, or within xi in depth (the paper).")
 @click.option("--appearance", type=click.Choice(APPEARANCES), default="auto", show_default=True)
 @click.option("--scale", type=float, default=1.0, show_default=True, help="Render at this fraction of the resolution.")
 @click.option("--crop-radius", type=float, default=None, help="Read only points within this many m of the camera.")
 @device_option
-def render(cloud, camera, pose, out, xyz_out, mode, radius, xi, appearance, scale, crop_radius, device) -> None:
+def render(cloud, camera, pose, out, xyz_out, mode, radius, xi, foreground, appearance, scale, crop_radius,
+           device) -> None:
     """Render a photorealistic view of CLOUD at POSE (and, with --xyz-out, the 3D point of every pixel)."""
     from roadreg.render.files import render_files
 
-    opts = RenderOptions(mode=mode, radius=radius, xi=xi, appearance=appearance, scale=scale)
+    opts = RenderOptions(mode=mode, radius=radius, xi=xi, foreground=foreground, appearance=appearance, scale=scale)
     result = render_files(cloud, camera, pose, out, xyz_out, opts, device, crop_radius)
     click.echo(f"wrote {out} ({result.camera.width}x{result.camera.height}, {result.valid.mean():.1%} of pixels rendered)")
 

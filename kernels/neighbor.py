@@ -138,15 +138,39 @@ def smallest_eigvec(C: wp.mat33) -> wp.vec4:
 
 
 @wp.struct
+class ShadeParams:
+    """Per-render constants of the shading: the pose (local frame -> camera), the light, xi."""
+
+    R: wp.mat33
+    t: wp.vec3
+    up_cam: wp.vec3
+    xi: float
+    xi_rel: float  # the depth layer's threshold grows by this per metre of depth (see `foreground`)
+    plane_layer: int  # 1: widen the foreground to the depth layer's plane (see `foreground`); 0: the paper's
+    mode: int
+    depth_ref: float
+    idw_px: float  # 0: the paper's weights; > 0: image-space inverse-distance weights of this scale (px)
+    focal: float  # px, for idw_px
+
+
+@wp.struct
 class Window:
-    """Foreground statistics of one pixel's window: count, sum and outer-product sum of the
-    camera-frame points (relative to `ref`), the window's minimum depth."""
+    """Statistics of the points of one pixel's window that show its surface (see `foreground`):
+    count, sum and outer-product sum of the camera-frame points (relative to `ref`), the window's
+    minimum depth, how many of its pixels hold a point at all, the layer's selection (points within
+    `thr` of the plane through `sel_point` with unit normal `sel_normal`), and the fitted plane
+    `fit` (smallest eigenvector of the points' covariance; w = 1 when defined)."""
 
     n: float
     s: wp.vec3
     S: wp.mat33
     dmin: float
     ref: wp.vec3
+    occupied: float
+    sel_point: wp.vec3
+    sel_normal: wp.vec3
+    thr: float
+    fit: wp.vec4
 
 
 @wp.struct
@@ -185,33 +209,78 @@ def window_min_depth(src: Any, cy: int, cx: int, radius: int) -> float:
 
 
 @wp.func
-def window_moments(src: Any, cy: int, cx: int, radius: int, dmin: float, xi: float, ray: wp.vec3) -> Window:
-    """Moments of the foreground points (depth within xi of dmin), taken about a point near the
-    surface on the pixel's ray so that float32 sums stay well conditioned."""
-    win = Window()
-    win.dmin = dmin
-    win.ref = ray * (dmin / ray[2])
+def in_layer(win: Window, pv: wp.vec4) -> bool:
+    """Whether the resolved point pv (camera frame, z > 0 when present) belongs to the window's layer."""
+    return pv[2] > 0.0 and wp.abs(wp.dot(wp.vec3(pv[0], pv[1], pv[2]) - win.sel_point, win.sel_normal)) <= win.thr
+
+
+@wp.func
+def window_moments(src: Any, cy: int, cx: int, radius: int, win: Window) -> Window:
+    """win with the count and moments of the window's points in its layer, taken about win.ref (a point
+    near the surface on the pixel's ray, so that float32 sums stay well conditioned), and their plane."""
     n = float(0.0)
+    occupied = float(0.0)
     s = wp.vec3(0.0)
     S = wp.mat33(0.0)
     for dy in range(-radius, radius + 1):
         for dx in range(-radius, radius + 1):
             pv = src[cy + dy, cx + dx]
-            if pv[2] > 0.0 and pv[2] - dmin <= xi:
+            if pv[2] > 0.0:
+                occupied += 1.0
+            if in_layer(win, pv):
                 q = wp.vec3(pv[0], pv[1], pv[2]) - win.ref
                 n += 1.0
                 s += q
                 S += wp.outer(q, q)
-    win.n = n
-    win.s = s
-    win.S = S
+    out = win
+    out.n = n
+    out.s = s
+    out.S = S
+    out.occupied = occupied
+    out.fit = wp.vec4(0.0, 0.0, 1.0, 0.0)
+    if n >= 3.0:
+        c = s / n
+        out.fit = smallest_eigvec(S / n - wp.outer(c, c))
+    return out
+
+
+@wp.func
+def foreground(src: Any, cy: int, cx: int, radius: int, dmin: float, sp: ShadeParams, ray: wp.vec3) -> Window:
+    """The points of the pixel's window that show its surface, with their moments and plane.
+
+    First the paper's foreground: depth within xi (+ xi_rel d_min) of the window's minimum d_min, i.e.
+    within that of the plane z = d_min. On oblique ground far away one pixel spans decimetres of depth,
+    so that keeps only the window's near side; the plane through it then hits the ray off the points,
+    the pixel falls back to their centroid and shows the texture from nearer the camera (a shift of
+    about the radius, towards the image bottom). So when the window holds points beyond the depth
+    layer, those within xi of the depth layer's fitted plane are taken instead, if there are more of
+    them: the same surface farther back, not what lies behind it (a wall metres behind a pole is
+    metres off the pole's plane). xi_rel lets the depth layer span more than one image row there, so
+    that it defines a plane at all. With sp.plane_layer = 0 the paper's depth layer (xi alone) is kept."""
+    win = Window()
+    win.dmin = dmin
+    win.ref = ray * (dmin / ray[2])
+    win.sel_point = wp.vec3(0.0, 0.0, dmin)
+    win.sel_normal = wp.vec3(0.0, 0.0, 1.0)
+    win.thr = sp.xi + float(sp.plane_layer) * sp.xi_rel * dmin
+    win = window_moments(src, cy, cx, radius, win)
+    for _layer in range(sp.plane_layer):  # a runtime loop: one inlined copy of the window pass
+        if win.n < 3.0 or win.occupied <= win.n or win.fit[3] <= 0.0:
+            break
+        wide = win
+        wide.sel_point = win.ref + win.s / win.n
+        wide.sel_normal = wp.vec3(win.fit[0], win.fit[1], win.fit[2])
+        wide.thr = sp.xi
+        wide = window_moments(src, cy, cx, radius, wide)
+        if wide.n > win.n:
+            win = wide
     return win
 
 
 @wp.func
 def window_shading(src: Any, cy: int, cx: int, radius: int, win: Window, P: wp.vec3, normal: wp.vec3, xi: float,
                    idw_px: float, focal: float) -> Shading:
-    """Weights over the foreground: the paper's W_j = (xi + d_min - d_j) exp(-D_j), D_j = |P_j - P| in m
+    """Weights over the window's layer (see `foreground`): the paper's W_j = (xi + d_min - d_j) exp(-D_j), D_j = |P_j - P| in m
     (idw_px = 0), or W_j = exp(-D_j f / (z idw_px)) with D_j the distance within the surface (along it,
     normal component removed) in pixels at the hit's depth z (idw_px > 0). The latter neither favours the
     nearer points of an oblique surface nor the points that range noise lifted towards the camera (which
@@ -227,12 +296,12 @@ def window_shading(src: Any, cy: int, cx: int, radius: int, win: Window, P: wp.v
     for dy in range(-radius, radius + 1):
         for dx in range(-radius, radius + 1):
             pv = src[cy + dy, cx + dx]
-            if pv[2] > 0.0 and pv[2] - win.dmin <= xi:
+            if in_layer(win, pv):
                 delta = wp.vec3(pv[0], pv[1], pv[2]) - P
                 dist = wp.length(delta)
                 wgt = float(0.0)
-                if idw_px <= 0.0:
-                    wgt = (xi + win.dmin - pv[2]) * wp.exp(-dist)
+                if idw_px <= 0.0:  # zero for plane-layer points deeper than d_min + xi
+                    wgt = wp.max(xi + win.dmin - pv[2], 0.0) * wp.exp(-dist)
                 else:
                     wgt = wp.exp(-wp.length(delta - normal * wp.dot(delta, normal)) * per_m)
                 sw += wgt
@@ -251,7 +320,7 @@ def window_shading(src: Any, cy: int, cx: int, radius: int, win: Window, P: wp.v
 
 @wp.func
 def surface_hit(win: Window, ray: wp.vec3, xi: float) -> Hit:
-    """Fit a plane to the window (smallest eigenvector), intersect the ray with it.
+    """Intersect the ray with the window's fitted plane.
 
     A defined plane gives the normal; it gives the hit only when not edge-on (> ~5 deg
     from grazing) and when the hit stays within the points' spread (+ xi). Otherwise the
@@ -263,7 +332,7 @@ def surface_hit(win: Window, ray: wp.vec3, xi: float) -> Hit:
     s_hit = s0 + wp.dot(c, ray)
     nrm = -ray
     if win.n >= 3.0:
-        e = smallest_eigvec(C)
+        e = win.fit
         cand = wp.vec3(e[0], e[1], e[2])
         den = wp.dot(cand, ray)
         if e[3] > 0.0:
@@ -279,20 +348,6 @@ def surface_hit(win: Window, ray: wp.vec3, xi: float) -> Hit:
     hit.P = ray * s_hit
     hit.normal = nrm
     return hit
-
-
-@wp.struct
-class ShadeParams:
-    """Per-render constants of the shading: the pose (local frame -> camera), the light, xi."""
-
-    R: wp.mat33
-    t: wp.vec3
-    up_cam: wp.vec3
-    xi: float
-    mode: int
-    depth_ref: float
-    idw_px: float  # 0: the paper's weights; > 0: image-space inverse-distance weights of this scale (px)
-    focal: float  # px, for idw_px
 
 
 @wp.struct
@@ -372,7 +427,7 @@ def neighbor_render(
     win = Window()
     win.dmin = dmin
     if dmin < NO_DEPTH:
-        win = window_moments(padded_points, y + pad, x + pad, radius, dmin, sp.xi, ray)
+        win = foreground(padded_points, y + pad, x + pad, radius, dmin, sp, ray)
     shade_and_store(padded_points, y + pad, x + pad, pixel_index, y, x, radius, win, ray, sp, maps)
 
 
@@ -398,11 +453,11 @@ def neighbor_render_adaptive(
     win = Window()
     win.dmin = dmin
     if dmin < NO_DEPTH:
-        win = window_moments(padded_points, cy, cx, radius, dmin, sp.xi, ray)
+        win = foreground(padded_points, cy, cx, radius, dmin, sp, ray)
         while win.n < 3.0 and radius < max_radius:
             radius += 1
             dmin = window_min_depth(padded_points, cy, cx, radius)
-            win = window_moments(padded_points, cy, cx, radius, dmin, sp.xi, ray)
+            win = foreground(padded_points, cy, cx, radius, dmin, sp, ray)
     radius_map[y, x] = radius
     shade_and_store(padded_points, cy, cx, pixel_index, y, x, radius, win, ray, sp, maps)
 

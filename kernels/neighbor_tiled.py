@@ -10,7 +10,7 @@ given the tile instead of the global image; same NumPy twin
 import warp as wp
 
 from roadreg.kernels.neighbor import (
-    NO_DEPTH, PixelMaps, ShadeParams, Window, shade_and_store, window_min_depth, window_moments,
+    NO_DEPTH, PixelMaps, ShadeParams, Window, foreground, shade_and_store, window_min_depth,
 )
 
 # Forward only (no gradients are taken); fast math: the CUDA path's exp, sqrt and divisions.
@@ -55,5 +55,5 @@ def neighbor_render_tiled(
     win = Window()
     win.dmin = dmin
     if dmin < NO_DEPTH:
-        win = window_moments(tile, cy, cx, radius, dmin, sp.xi, ray)
+        win = foreground(tile, cy, cx, radius, dmin, sp, ray)
     shade_and_store(tile, cy, cx, pixel_index, y, x, radius, win, ray, sp, maps)

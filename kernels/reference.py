@@ -88,23 +88,35 @@ def _window(arr: np.ndarray, radius: int, fill) -> list[np.ndarray]:
     return [padded[dy:dy + h, dx:dx + w] for dy in range(2 * radius + 1) for dx in range(2 * radius + 1)]
 
 
+def _plane_fit(pts: list[np.ndarray], sel: list[np.ndarray]):
+    """Count, centroid, covariance, smallest eigenvector and planarity of the selected window points."""
+    n = np.sum(sel, axis=0).astype(np.float64)
+    nn = np.maximum(n, 1)
+    c = sum(np.where(f[..., None], p[..., :3], 0) for p, f in zip(pts, sel)) / nn[..., None]
+    C = sum(np.where(f[..., None, None], np.einsum("...i,...j->...ij", p[..., :3] - c, p[..., :3] - c), 0)
+            for p, f in zip(pts, sel)) / nn[..., None, None]
+    evals, evecs = np.linalg.eigh(C)
+    planar = (evals[..., 1] - evals[..., 0] > 0.05 * (evals[..., 2] - evals[..., 0])) & (evals[..., 2] > 0)
+    return n, c, C, evecs[..., :, 0], planar
+
+
 def neighbor_render(pixel_points, pixel_index, depth_min, rays, R, t, up_cam, radius, xi, mode, depth_ref,
-                    idw_px: float = 0.0, focal: float = 1.0) -> dict:
-    """Outputs of roadreg.kernels.neighbor.neighbor_render, float64."""
+                    idw_px: float = 0.0, focal: float = 1.0, xi_rel: float = 0.0, plane_layer: bool = True) -> dict:
+    """Outputs of roadreg.kernels.neighbor.neighbor_render, float64 (plane_layer: ShadeParams.plane_layer)."""
     rays = np.asarray(rays, np.float64)
     has = depth_min < NO_DEPTH
     dmin = np.where(has, depth_min, 1.0)
     pts = _window(pixel_points.astype(np.float64), radius, 0.0)
     idxs = _window(pixel_index, radius, -1)
-    fg = [(p[..., 2] > 0) & (p[..., 2] - dmin <= xi) for p in pts]
-    n = np.sum(fg, axis=0).astype(np.float64)
-    nn = np.maximum(n, 1)
-    c = sum(np.where(f[..., None], p[..., :3], 0) for p, f in zip(pts, fg)) / nn[..., None]
-    C = sum(np.where(f[..., None, None], np.einsum("...i,...j->...ij", p[..., :3] - c, p[..., :3] - c), 0)
-            for p, f in zip(pts, fg)) / nn[..., None, None]
-    evals, evecs = np.linalg.eigh(C)
-    normal = evecs[..., :, 0]
-    planar = (evals[..., 1] - evals[..., 0] > 0.05 * (evals[..., 2] - evals[..., 0])) & (evals[..., 2] > 0)
+    fg = [(p[..., 2] > 0) & (p[..., 2] - dmin <= xi + (xi_rel * dmin if plane_layer else 0.0)) for p in pts]
+    n, c, C, normal, planar = _plane_fit(pts, fg)
+    # the plane layer (kernels.neighbor.foreground): points within xi of the depth layer's plane
+    occupied = np.sum([p[..., 2] > 0 for p in pts], axis=0)
+    on_plane = [(p[..., 2] > 0) & (np.abs(np.einsum("...i,...i->...", p[..., :3] - c, normal)) <= xi) for p in pts]
+    n_plane = np.sum(on_plane, axis=0)
+    wide = (n >= 3) & (occupied > n) & planar & (n_plane > n) & plane_layer
+    fg = [np.where(wide, a, b) for a, b in zip(on_plane, fg)]
+    n, c, C, normal, planar = _plane_fit(pts, fg)
     den = np.einsum("...i,...i->...", normal, rays)
     s_centroid = np.einsum("...i,...i->...", c, rays)
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -127,7 +139,7 @@ def neighbor_render(pixel_points, pixel_index, depth_min, rays, R, t, up_cam, ra
             along = delta - nrm * np.einsum("...i,...i->...", delta, nrm)[..., None]
             wgt = np.where(f, np.exp(-np.linalg.norm(along, axis=-1) * focal / (np.maximum(P[..., 2], 1e-6) * idw_px)), 0.0)
         else:
-            wgt = np.where(f, (xi + dmin - p[..., 2]) / np.exp(dist), 0.0)
+            wgt = np.where(f, np.maximum(xi + dmin - p[..., 2], 0.0) / np.exp(dist), 0.0)
         sw += wgt
         sv += wgt * p[..., 3]
         closer = f & (dist < best)

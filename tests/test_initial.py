@@ -108,3 +108,19 @@ def test_verification_thresholds_name_what_failed():
     assert "20 PnP inliers" in _verdict(Candidate(few, 0.3, "x"), opts, shaded=False)
     bunched = PnPResult(True, None, pose, inliers=80, spread=0.1, rmse_px=1.5, matches=200)
     assert "cover 10.0%" in _verdict(Candidate(bunched, 0.3, "x"), opts, shaded=False)
+
+
+def test_finer_yaws_lie_halfway_around_the_best_supported_views():
+    from roadreg.initial.pnp import PnPResult
+    from roadreg.initial.search import Candidate, _finer
+
+    opts = InitialGuessOptions(yaws=8, pitches_deg=(10.0, 22.0), candidates=2)
+    yaws = np.arange(8) * 45.0
+    inliers = np.zeros(16, int)
+    inliers[[2 * 3 + 1, 2 * 7]] = [40, 30]  # yaw 135 (pitch 22) best, then yaw 315 (pitch 10)
+    cands = [Candidate(PnPResult(True, None, None, inliers=int(n), spread=0.3, rmse_px=1.0, matches=50), 0.0, "")
+             for n in inliers]
+    hyps = _finer(cands, yaws, ORIGIN, np.array([0.0, 0.0, 1.0]), opts)
+    got = sorted({round(p.heading(np.array([0.0, 0.0, 1.0]))[0] % 360.0, 3) for p, _ in hyps})
+    assert got == [112.5, 157.5, 292.5, 337.5]
+    assert len(hyps) == 4 * 2  # every pitch at each new yaw

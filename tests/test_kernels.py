@@ -89,11 +89,14 @@ def test_zbuffer_and_resolve_match_twin(device, rng):
 @pytest.mark.parametrize("appearance", ["rgb", "headlight", "sky", "depth"])
 @pytest.mark.parametrize("radius", [1, 3, None])
 @pytest.mark.parametrize("weights", ["paper", "image"])
-def test_neighbor_render_matches_twin(device, rng, appearance, radius, weights):
+@pytest.mark.parametrize("foreground", ["plane", "depth"])
+def test_neighbor_render_matches_twin(device, rng, appearance, radius, weights, foreground):
     cam, cloud, pose = scene(rng)
     renderer = Renderer(cloud, device=device)
-    opts = RenderOptions(radius=radius, appearance=appearance, xi=0.3, weights=weights)
-    idw = {"idw_px": opts.idw_px if weights == "image" else 0.0, "focal": cam.fx}
+    opts = RenderOptions(radius=radius, appearance=appearance, xi=0.3, xi_rel=0.02, weights=weights,
+                         foreground=foreground)
+    idw = {"idw_px": opts.idw_px if weights == "image" else 0.0, "focal": cam.fx, "xi_rel": 0.02,
+           "plane_layer": foreground == "plane"}
     buf, rcam, _ = renderer.render_device(cam, pose, opts)
     R = pose.R.astype(np.float32)
     t = (pose.R @ cloud.origin + pose.t).astype(np.float32)

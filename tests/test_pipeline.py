@@ -195,3 +195,29 @@ def test_demo_registers_a_synthetic_scene_end_to_end(tmp_path):
     assert summary["errors"]["cones"]["median_pct"] < 2.0
     for name in ("result.json", "overlay.png", "compare.png"):
         assert (tmp_path / "registration" / name).stat().st_size > 100
+
+
+def test_geometry_only_clouds_keep_the_verified_initial_pose(scene, monkeypatch):
+    """Without colour or intensity the views are shaded from geometry; registration reports the initial pose
+    unrefined (unless asked), since aligning shaded views with the photo moved real poses away from the truth."""
+    import dataclasses
+    import importlib
+
+    from roadreg.initial import InitialGuess
+    from roadreg.io.images import read_image, to_gray_float
+    from roadreg.pipeline import RegisterOptions, register
+    from roadreg.pose import Pose
+
+    cloud = dataclasses.replace(read_cloud(scene / "cloud.laz"), rgb=None, intensity=None)
+    camera = read_camera(scene / "camera.json")
+    truth = read_pose(scene / "gt.json")
+    start = truth.perturbed(np.r_[0.05, 0.0, 0.0, np.radians(0.3), 0.0, 0.0])
+    reg_module = importlib.import_module("roadreg.pipeline.register")  # the module, not the function it exports
+    monkeypatch.setattr(reg_module, "initial_guess", lambda *a, **k: InitialGuess(True, None, start, inliers=80))
+    renderer = Renderer(cloud, device="cpu")
+    photo = to_gray_float(read_image(scene / "image.png"))
+    out = register(renderer, camera, photo, truth.centre_world)
+    assert out.success and out.stage == "initial" and out.refinement is None
+    assert np.allclose(out.pose.T_cam_from_world, start.T_cam_from_world) and "skipped" in out.note
+    forced = register(renderer, camera, photo, truth.centre_world, RegisterOptions(refine_shaded=True))
+    assert forced.success and forced.refinement is not None and "skipped" not in (forced.note or "")

@@ -116,16 +116,19 @@ def test_refine_converges_when_the_photo_shows_the_cloud_itself(self_scene, meth
 
 
 def test_photometric_refinement_on_a_synthetic_photo():
-    """The real task: a photo under another sun, with moved cars and lens distortion, from 0.4 deg / 0.15 m
-    (the basin is narrower than that of the line features: from 0.8 deg / 0.3 m it failed in 2 of 4 scenes)."""
+    """The real task: a photo under another sun, with moved cars and lens distortion, from the issue's
+    1 deg / 0.5 m, to its 0.05 deg / 0.03 m."""
     s = generate_scene("intersection", 2, SynthOptions(width=1280, height=720, points=1_000_000))
     renderer = Renderer(s.cloud, device="cpu")
-    d = np.r_[0.09, -0.1, 0.07, np.radians(0.4) * np.array([0.48, -0.6, 0.64])]
+    d = np.random.default_rng(2).normal(size=6)
+    d[:3] *= 0.5 / np.linalg.norm(d[:3])
+    d[3:] *= np.radians(1.0) / np.linalg.norm(d[3:])
     start = s.pose.perturbed(d)
+    assert start.rotation_error_deg(s.pose) > 0.99 and start.centre_error_m(s.pose) > 0.49
     out = refine(renderer, s.camera, to_gray_float(s.image_bgr), start)
     assert out.success, out.reason
-    # measured 0.07-0.08 deg / 0.03 m from the truth and from 0.8 deg / 0.3 m in another direction
-    assert out.pose.rotation_error_deg(s.pose) < 0.15 and out.pose.centre_error_m(s.pose) < 0.06
+    # measured 0.005 deg / 0.001 m (benchmarks/RESULTS.md); 0.23 deg without the heavily blurred second run
+    assert out.pose.rotation_error_deg(s.pose) < 0.05 and out.pose.centre_error_m(s.pose) < 0.03
 
 
 @pytest.mark.parametrize("method,word", [("photometric", "texture"), ("edges", "edge")])
@@ -143,6 +146,8 @@ def test_refine_options_are_checked():
         RefineOptions(levels=((2.0, 3.0),))
     with pytest.raises(InputError, match="refinement method"):
         RefineOptions(method="sam")
+    with pytest.raises(InputError, match="photometric_wide_start"):
+        RefineOptions(photometric_wide_start=((0.25, -1.0),))
 
 
 @pytest.mark.parametrize("method", ["canny", "lsd"])

@@ -199,3 +199,35 @@ def test_image_weights_keep_texture_where_the_photo_has_it():
         shifts[weights] = np.hypot(dx, dy)
     # measured at 1280x720: paper 1.14 px, image 0.10 px
     assert shifts["paper"] > 0.6 and shifts["image"] < 0.3
+
+
+@pytest.mark.parametrize("device", warp_devices())
+def test_oblique_ground_keeps_its_texture_in_place(device, rng):
+    """Ground 20-45 m ahead of a camera 6 m up: a pixel spans 0.2-0.8 m of depth, more than xi, so the
+    paper's depth foreground keeps only each window's near side; stripes then shift by about the radius
+    towards the image bottom. The rendered stripes must sit where the exact ray-ground hits put them."""
+    spacing, period = 0.1, 10.0
+    gx, gy = np.meshgrid(np.arange(5.0, 90.0, spacing), np.arange(-12.0, 12.0, spacing))
+    x = gx.ravel() + rng.uniform(-0.3, 0.3, gx.size) * spacing
+    y = gy.ravel() + rng.uniform(-0.3, 0.3, gx.size) * spacing
+    stripe = (np.floor(x / (period / 2)) % 2 == 0).astype(np.uint8)
+    cloud = PointCloud.from_world(np.stack([x, y, np.zeros_like(x)], 1) + ORIGIN,
+                                  rgb=np.repeat((40 + 170 * stripe)[:, None], 3, 1))
+    cam = Camera(320, 240, [[400.0, 0, 159.5], [0, 400.0, 119.5], [0, 0, 1]])
+    pose = Pose.from_heading(ORIGIN + [0.0, 0.0, 6.0], 0.0, 10.0, 0.0)
+    rays = cam.ray_map().astype(np.float64) @ pose.R
+    s = -6.0 / rays[..., 2]
+    hits = pose.centre_world + rays * s[..., None]
+    exact = np.floor((hits[..., 0] - ORIGIN[0]) / (period / 2)) % 2 == 0
+    far = (s > 20.0) & (s < 45.0) & (np.abs(hits[..., 1] - ORIGIN[1]) < 10.0)
+    view = Renderer(cloud, device=device).render(cam, pose)
+    assert view.valid[far].all()
+    err = np.linalg.norm(view.xyz_world - hits, axis=-1)[far]
+    assert np.median(err) < 0.01 and np.percentile(err, 95) < 0.3  # along grazing rays (~8 deg to the ground)
+    light = view.gray > 0.5
+    wrong = [np.mean(light[far] != np.roll(exact, k, axis=0)[far]) for k in range(-6, 7)]
+    assert np.argmin(wrong) == 6, f"stripes shifted by {np.argmin(wrong) - 6} rows"
+    assert wrong[6] < 0.03  # direct projection, which has no window at all: 1.5 %
+    paper = Renderer(cloud, device=device).render(cam, pose, RenderOptions(foreground="depth")).gray > 0.5
+    wrong = [np.mean(paper[far] != np.roll(exact, k, axis=0)[far]) for k in range(-6, 7)]
+    assert np.argmin(wrong) - 6 <= -2  # the paper's foreground: texture moved towards the camera

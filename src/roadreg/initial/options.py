@@ -33,7 +33,10 @@ class InitialGuessOptions:
     early_stop_inliers: int = 100
     rounds: int = 3  # re-render at the estimate and match again, at most this often
     candidates: int = 3  # hypotheses refined by re-rendering
-    score_search: bool = True  # if matching the 8 yaws fails: score many low-resolution renders instead
+    # if the sweep gives no verified pose (none, or two rivals): also try the yaws halfway between the sweep's
+    # next to its best-supported views, where the right view is at most a quarter step off
+    finer_yaws: bool = True
+    score_search: bool = True  # if that fails too: score many low-resolution renders instead
     up: str = "z"  # z (world +z) or detect (ground plane fit around the rough position)
     seed: int = 0  # of the ground-plane RANSAC and of OpenCV's random state for robust PnP
     render: RenderOptions = field(default_factory=RenderOptions)  # how views are rendered

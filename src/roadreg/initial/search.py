@@ -39,7 +39,7 @@ class InitialGuess:
     rmse_px: float = float("inf")  # at the working size
     similarity: float = 0.0
     up_world: tuple[float, float, float] = (0.0, 0.0, 1.0)
-    strategy: str = ""  # "yaw-sweep" or "score-search"
+    strategy: str = ""  # "yaw-sweep", "yaw-sweep+finer" or "score-search"
     timings_s: dict = field(default_factory=dict)
     tried: int = 0  # views rendered and matched
     rejected_pose: Pose | None = None  # on failure, the best pose that did not pass: diagnostics only, never a result
@@ -131,6 +131,22 @@ def _hypotheses(position: np.ndarray, up: np.ndarray, yaws: np.ndarray, pitches)
             for y in yaws for p in pitches]
 
 
+def _finer(firsts: list[Candidate], yaws: np.ndarray, position: np.ndarray, up: np.ndarray,
+           opts: InitialGuessOptions) -> list[tuple[Pose, str]]:
+    """The yaws halfway between the sweep's, on both sides of its best-supported views (by inliers)."""
+    half = 180.0 / len(yaws)
+    ranked = sorted(range(len(firsts)), key=lambda i: firsts[i].pnp.inliers, reverse=True)
+    best_yaws = []
+    for i in ranked:
+        yaw = float(yaws[i // len(opts.pitches_deg)])
+        if yaw not in best_yaws:
+            best_yaws.append(yaw)
+        if len(best_yaws) == opts.candidates:
+            break
+    new_yaws = sorted({round((y + sign * half) % 360.0, 6) for y in best_yaws for sign in (-1, 1)})
+    return _hypotheses(position, up, np.array(new_yaws), opts.pitches_deg)
+
+
 def _score_search(ctx: _Context, position: np.ndarray, up: np.ndarray) -> list[tuple[Pose, str]]:
     """The few headings (of 36 x 6) whose low-resolution renders correlate best with the photo."""
     cam = ctx.camera.scaled(min(1.0, 240.0 / max(ctx.camera.size)))
@@ -165,6 +181,10 @@ def initial_guess(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, po
         if _clearly_right(firsts[-1], position, up, opts):
             break
     result = _choose(ctx, firsts, position, up)
+    if not result[0] and opts.finer_yaws:
+        strategy = "yaw-sweep+finer"
+        firsts += [ctx.evaluate(pose, name) for pose, name in _finer(firsts, yaws, position, up, opts)]
+        result = _choose(ctx, firsts, position, up)
     if not result[0] and opts.score_search:
         strategy = "score-search"
         seeds = [ctx.evaluate(p, name) for p, name in _score_search(ctx, position, up)]

@@ -18,6 +18,7 @@ from roadreg.initial import InitialGuess, InitialGuessOptions, initial_guess
 from roadreg.pose import Pose
 from roadreg.refine import Refinement, RefineOptions, refine
 from roadreg.render import Renderer
+from roadreg.render.values import resolve_appearance
 from roadreg.similarity import local_ncc
 
 log = logging.getLogger(__name__)
@@ -29,6 +30,10 @@ class RegisterOptions:
     initial: InitialGuessOptions = field(default_factory=InitialGuessOptions)
     refine: RefineOptions = field(default_factory=RefineOptions)
     do_refine: bool = True
+    # refine a found initial pose when the cloud has neither colour nor intensity too: its views are then
+    # shaded from geometry, whose intensities the photo does not share; on hku-mlcc the refinement moved all
+    # 9 such poses it was allowed to keep away from the truth (0.29 -> 0.97 deg at worst; benchmarks/RESULTS.md)
+    refine_shaded: bool = False
 
 
 @dataclass(frozen=True)
@@ -97,7 +102,11 @@ def register(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, positio
     check = _SimilarityCheck(renderer, camera, photo_gray, opts.refine.work_side)
     similarity = check(start, opts.initial.render)
     pose, note, refinement = start, None, None
-    if opts.do_refine:
+    shaded = resolve_appearance(renderer.cloud, opts.refine.render.appearance) not in ("rgb", "intensity")
+    if opts.do_refine and shaded and stage == "initial" and not opts.refine_shaded:
+        note = ("refinement skipped: the cloud has no colour or intensity, and aligning its shaded views with a "
+                "photo moves poses away from the truth; the verified initial pose is reported")
+    elif opts.do_refine:
         t1 = time.perf_counter()
         refinement = refine(renderer, camera, photo_gray, start, opts.refine)
         timings["refine"] = time.perf_counter() - t1

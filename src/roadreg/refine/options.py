@@ -34,8 +34,12 @@ class RefineOptions:
     converged_m: float = 0.001
     min_samples: int = 50  # fewer associated samples than this: refinement fails
     seed: int = 0  # of the random subsets of samples (the run is deterministic for a given seed)
-    # photometric: (image scale, blur px) coarse to fine; at most this many solves per level
+    # photometric: (image scale, blur px) coarse to fine; at most photometric_rounds solves per level
     photometric_levels: tuple[tuple[float, float], ...] = ((0.25, 1.5), (0.5, 1.5), (1.0, 1.0))
+    # a second run starts with these levels, the one whose view resembles the photo more is kept: from 1 deg /
+    # 0.5 m the heavy blur brought straight-road 1 from 2.4 to 0.02 deg and intersection 2 from 0.23 to 0.01 deg,
+    # but drove campus 1 from 0.21 to 1.9 deg (tree shadows); () runs photometric_levels alone
+    photometric_wide_start: tuple[tuple[float, float], ...] = ((0.25, 4.0),)
     photometric_rounds: int = 10
     photometric_samples: int = 30000  # textured pixels of the view lifted to 3D per level
     gradient_quantile: float = 0.7  # the view's pixels with a normalised gradient above this quantile
@@ -46,8 +50,10 @@ class RefineOptions:
     def __post_init__(self) -> None:
         if self.method not in REFINE_METHODS:
             raise InputError(f"unknown refinement method {self.method!r}; expected one of {', '.join(REFINE_METHODS)}")
-        if not self.photometric_levels or any(not (0 < sc <= 1 and b >= 0) for sc, b in self.photometric_levels):
-            raise InputError(f"photometric_levels must be (scale in (0, 1], blur >= 0) pairs, got {self.photometric_levels}")
+        for name in ("photometric_levels", "photometric_wide_start"):
+            levels = getattr(self, name)
+            if (name == "photometric_levels" and not levels) or any(not (0 < sc <= 1 and b >= 0) for sc, b in levels):
+                raise InputError(f"{name} must be (scale in (0, 1], blur >= 0) pairs, got {levels}")
         if self.edges not in EDGE_METHODS:
             raise InputError(f"unknown edge extractor {self.edges!r}; expected one of {', '.join(EDGE_METHODS)}")
         if not self.levels or any(not (0 < sc <= 1 and r > 0) for sc, r in self.levels):

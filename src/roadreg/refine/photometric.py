@@ -29,7 +29,7 @@ from roadreg.refine.report import Refinement
 from roadreg.refine.residuals import EdgeResiduals
 from roadreg.render import Renderer
 from roadreg.render.fill import fill_holes
-from roadreg.similarity import local_normalise
+from roadreg.similarity import local_ncc, local_normalise
 
 log = logging.getLogger(__name__)
 CLIP = 3.0  # normalised values are clipped to +-CLIP standard deviations
@@ -94,36 +94,64 @@ def _linearise(res: EdgeResiduals, values: np.ndarray, level: _Level, T: np.ndar
     return np.where(active, np.sqrt(g2), 0.0)
 
 
-def refine_photometric(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, initial: Pose,
-                       options: RefineOptions | None = None) -> Refinement:
-    """Refine `initial` (T_cam_from_world) by aligning the rendered view's texture with the photo (H, W) float
-    gray in [0, 1], the camera's own image; the work is done on the undistorted photo (a pinhole camera)."""
-    opts = options or RefineOptions()
-    t0 = time.perf_counter()
-    cam_full, photo_full = working_view(camera, photo_gray, opts.work_side)
-    T = initial.T_cam_from_world.copy()
+def _align(renderer: Renderer, cam_full: Camera, photo_full: np.ndarray, T: np.ndarray,
+           levels: tuple[tuple[float, float], ...], opts: RefineOptions):
+    """Coarse to fine over `levels` from T; returns (T, samples, values, finest level) or (None, reason)."""
     res = values = level = None
-    for scale, blur_px in opts.photometric_levels:
+    for scale, blur_px in levels:
         level = _Level(cam_full, photo_full, scale, blur_px, opts)
         res, values = _lift(renderer, level, T, opts)
         if res is None or res.n < opts.min_samples:
-            return Refinement(False, f"the view rendered at scale {scale} has fewer than {opts.min_samples} textured "
-                              "pixels", None, timings_s={"refine": time.perf_counter() - t0})
+            return None, f"the view rendered at scale {scale} has fewer than {opts.min_samples} textured pixels"
         for _ in range(opts.photometric_rounds):
             if np.count_nonzero(_linearise(res, values, level, T)) < opts.min_samples:
-                return Refinement(False, f"fewer than {opts.min_samples} rendered pixels land on the photo with "
-                                  f"texture at scale {scale}: the pose is too far off", None,
-                                  timings_s={"refine": time.perf_counter() - t0})
+                return None, (f"fewer than {opts.min_samples} rendered pixels land on the photo with texture at "
+                              f"scale {scale}: the pose is too far off")
             T_start = T
             sol = least_squares(lambda d, T0=T_start: res.evaluate(d, T0)[0], np.zeros(6),
                                 jac=lambda d, T0=T_start: res.evaluate(d, T0)[1], loss="cauchy",
                                 f_scale=opts.photometric_f_scale, method="trf", x_scale="jac", max_nfev=20)
             T = se3_exp(sol.x) @ T_start
             d_rot, d_pos = moved(T, T_start)
-            log.debug("photometric scale %.3f: %d samples, moved %.4f deg %.4f m", scale, int(res.active.sum()),
-                      d_rot, d_pos)
+            log.debug("photometric scale %.3f blur %.1f: %d samples, moved %.4f deg %.4f m", scale, blur_px,
+                      int(res.active.sum()), d_rot, d_pos)
             if d_rot < opts.converged_deg and d_pos < opts.converged_m:
                 break
+    return T, res, values, level
+
+
+def _similarity(renderer: Renderer, cam_full: Camera, photo_full: np.ndarray, T: np.ndarray,
+                opts: RefineOptions) -> float:
+    view = renderer.render(cam_full, Pose(T), opts.render)
+    return local_ncc(view.gray, photo_full, view.valid)
+
+
+def refine_photometric(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, initial: Pose,
+                       options: RefineOptions | None = None) -> Refinement:
+    """Refine `initial` (T_cam_from_world) by aligning the rendered view's texture with the photo (H, W) float
+    gray in [0, 1], the camera's own image; the work is done on the undistorted photo (a pinhole camera).
+
+    With options.photometric_wide_start, a second run starts with those heavily blurred levels (a wider
+    basin, but one that shadows and foliage can bias); the run whose view resembles the photo more (local
+    NCC at the working size) is kept."""
+    opts = options or RefineOptions()
+    t0 = time.perf_counter()
+    cam_full, photo_full = working_view(camera, photo_gray, opts.work_side)
+    T0 = initial.T_cam_from_world.copy()
+    schedules = [opts.photometric_levels]
+    if opts.photometric_wide_start:
+        schedules.append(opts.photometric_wide_start + opts.photometric_levels)
+    runs, reasons = [], []
+    for levels in schedules:
+        out = _align(renderer, cam_full, photo_full, T0, levels, opts)
+        if out[0] is None:
+            reasons.append(out[1])
+            continue
+        runs.append((_similarity(renderer, cam_full, photo_full, out[0], opts),) + out)
+    if not runs:
+        return Refinement(False, reasons[0], None, timings_s={"refine": time.perf_counter() - t0})
+    similarity, T, res, values, level = max(runs, key=lambda run: run[0])
+    log.debug("photometric runs: local NCC %s", ", ".join(f"{run[0]:.3f}" for run in runs))
     g = _linearise(res, values, level, T)
     r, J = res.evaluate(np.zeros(6), T)
     r_px = r / g[res.active]  # intensity residual over the gradient: the misalignment along it (px)
@@ -134,7 +162,7 @@ def refine_photometric(renderer: Renderer, camera: Camera, photo_gray: np.ndarra
     sigma_r, sigma_t = sigmas(float(np.sum(r[inl] ** 2) / max(int(inl.sum()) - 6, 1)), J[inl])
     timings = {"refine": time.perf_counter() - t0}
     rms = float(np.sqrt(np.mean(r_px[inl] ** 2)))
-    log.info("photometric refine: %d samples, %.0f%% inliers, RMS %.2f px, 1-sigma %.3f deg %.3f m, %.1f s",
-             int(res.active.sum()), 100 * inl.mean(), rms, sigma_r, sigma_t, timings["refine"])
+    log.info("photometric refine: %d samples, %.0f%% inliers, RMS %.2f px, 1-sigma %.3f deg %.3f m, NCC %.3f, %.1f s",
+             int(res.active.sum()), 100 * inl.mean(), rms, sigma_r, sigma_t, similarity, timings["refine"])
     return Refinement(True, None, Pose(T), rms, float(inl.mean()), int(res.active.sum()), sigma_r, sigma_t,
                       level.camera.width / camera.width, timings)

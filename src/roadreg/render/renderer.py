@@ -32,13 +32,20 @@ SIMT_BLOCK = 128  # neighbor kernels: 15 % faster than 256 on an H100 (benchmark
 SHADE_MODES = {"rgb": 0, "intensity": 0, "headlight": 1, "sky": 2, "depth": 3}
 RENDER_MODES = ("neighbor", "direct")
 WEIGHTS = ("paper", "image")
+FOREGROUNDS = ("plane", "depth")
 
 
 @dataclass(frozen=True)
 class RenderOptions:
     mode: str = "neighbor"  # "neighbor" (the seed method) or "direct" (plain z-buffer projection)
     radius: int | None = None  # neighbour window half-size r in px; None adapts it per pixel to the local density
-    xi: float = 0.3  # foreground threshold (m): keep window points within xi of the nearest depth
+    # foreground: "plane" keeps the window points within xi (m) of the plane through those within xi + xi_rel d
+    # of the nearest depth d (kernels.neighbor.foreground); "depth", the paper's, keeps those within xi of d.
+    # On oblique ground the paper's shifts texture towards the camera by about the radius: the refinement
+    # followed it, 0.26 deg / 0.10 m off the truth on plaza 2 against 0.015 deg / 0.008 m (benchmarks/RESULTS.md)
+    foreground: str = "plane"
+    xi: float = 0.3
+    xi_rel: float = 0.01
     appearance: str = "auto"  # rgb | intensity | headlight | sky | depth; auto: rgb, else intensity, else headlight
     scale: float = 1.0  # render at this fraction of the camera's resolution (sparse sweeps match better at ~0.25)
     near: float = 0.1  # ignore points closer than this (m)
@@ -62,6 +69,10 @@ class RenderOptions:
             raise InputError(f"need 1 <= min_radius <= max_radius <= {MAX_RADIUS}, got {self.min_radius}, {self.max_radius}")
         if not self.xi > 0:
             raise InputError(f"foreground threshold xi must be positive, got {self.xi}")
+        if self.foreground not in FOREGROUNDS:
+            raise InputError(f"unknown foreground {self.foreground!r}; expected one of {', '.join(FOREGROUNDS)}")
+        if not 0.0 <= self.xi_rel <= 1.0:
+            raise InputError(f"relative foreground threshold xi_rel must be in [0, 1], got {self.xi_rel}")
         if not 0 < self.near < self.far <= 400_000.0:  # depth in 0.1 mm units must fit the key's 32 bits
             raise InputError(f"need 0 < near < far <= 400000 m, got near {self.near}, far {self.far}")
         if self.weights not in WEIGHTS:
@@ -214,7 +225,8 @@ class Renderer:
         wp.launch(kernel=resolve_zbuffer, dim=shape, inputs=[buf.keys, self.points, R, t],
                   outputs=[buf.pixel_points, buf.pixel_index], device=self.device)
         sp = ShadeParams()
-        sp.R, sp.t, sp.xi, sp.depth_ref = R, t, float(opts.xi), float(opts.depth_ref)
+        sp.R, sp.t, sp.xi, sp.xi_rel, sp.depth_ref = R, t, float(opts.xi), float(opts.xi_rel), float(opts.depth_ref)
+        sp.plane_layer = int(opts.foreground == "plane")
         sp.up_cam = wp.vec3(*(pose.R @ np.asarray(opts.up_world, dtype=np.float64)).astype(np.float32))
         sp.mode = SHADE_MODES[appearance]
         sp.idw_px = float(opts.idw_px) if opts.weights == "image" else 0.0

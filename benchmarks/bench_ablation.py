@@ -1,0 +1,131 @@
+"""Ablations of the whole registration on synthetic scenes (the seed paper's Table III and more), and the
+error against the rough position's offset.
+
+    python benchmarks/bench_ablation.py variants --json /tmp/ablation.json
+    python benchmarks/bench_ablation.py offsets --json /tmp/offsets.json
+    python benchmarks/plot_accuracy.py /tmp/ablation.json /tmp/offsets.json --out benchmarks/accuracy.png
+
+variants: each textured preset, seed 1, from the scene's rough position, with a 3 M-point survey (5-6 cm
+spacing on open ground), registered with one thing changed at a time: the paper's depth foreground, direct
+projection, intensity instead of RGB, the cloud thinned to 3 / 8 / 15 cm voxels, the SIFT and ALIKED +
+LightGlue matchers, line-feature refinement with Canny or LSD edges. offsets: intersection 1 from rough
+positions 0-8 m (horizontal, random direction) off the true centre.
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+from pathlib import Path
+
+import numpy as np
+
+from roadreg.cloud import PointCloud
+from roadreg.device import resolve_device
+from roadreg.evaluate import cone_distance_errors
+from roadreg.initial import InitialGuessOptions
+from roadreg.io.images import to_gray_float
+from roadreg.pipeline import RegisterOptions
+from roadreg.refine import RefineOptions
+from roadreg.render import RenderOptions, Renderer
+from roadreg.synth import SynthOptions, generate_scene
+
+from bench_accuracy import header, run_one, summarise
+
+PRESETS = ("intersection", "straight-road", "campus", "parking-lot", "plaza")
+
+
+def with_render(render: RenderOptions) -> RegisterOptions:
+    return RegisterOptions(initial=InitialGuessOptions(render=render), refine=RefineOptions(render=render))
+
+
+# name -> (cloud transform, registration options)
+VARIANTS = {
+    "default": (None, RegisterOptions()),
+    "paper foreground (depth within xi)": (None, with_render(RenderOptions(foreground="depth"))),
+    "direct projection": (None, with_render(RenderOptions(mode="direct"))),
+    "intensity instead of RGB": (lambda c: dataclasses.replace(c, rgb=None), RegisterOptions()),
+    "3 cm voxels": (lambda c: c.voxel_downsample(0.03), RegisterOptions()),
+    "8 cm voxels": (lambda c: c.voxel_downsample(0.08), RegisterOptions()),
+    "15 cm voxels": (lambda c: c.voxel_downsample(0.15), RegisterOptions()),
+    "sift": (None, RegisterOptions(initial=InitialGuessOptions(matcher="sift"))),
+    "aliked-lightglue": (None, RegisterOptions(initial=InitialGuessOptions(matcher="aliked-lightglue"))),
+    "edges refinement (canny)": (None, RegisterOptions(refine=RefineOptions(method="edges", edges="canny"))),
+    "edges refinement (lsd)": (None, RegisterOptions(refine=RefineOptions(method="edges", edges="lsd"))),
+}
+
+
+def density_per_m2(cloud: PointCloud, centre_world: np.ndarray) -> float:
+    """Points per m^2 of ground within 30 m of the camera (horizontally)."""
+    d = np.linalg.norm(cloud.xyz_world[:, :2] - centre_world[:2], axis=1)
+    return float(np.count_nonzero(d < 30.0) / (np.pi * 30.0**2))
+
+
+def scored(renderer, s, row: dict) -> dict:
+    pose = row.pop("_pose", None)
+    if pose is not None and len(s.cones_world) >= 2:
+        c = cone_distance_errors(renderer, s.camera, pose, s.cones_world, s.cones_px)
+        row["cones_rmse_pct"] = c["rmse_pct"]
+    return row
+
+
+def variants(args) -> list[dict]:
+    names = args.only.split(",") if args.only else list(VARIANTS)
+    rows = []
+    for preset in args.presets.split(","):
+        s = generate_scene(preset, 1, SynthOptions(width=1280, height=720, points=args.points,
+                                                   device=resolve_device(args.device)))
+        photo = to_gray_float(s.image_bgr)
+        for name in names:
+            transform, opts = VARIANTS[name]
+            cloud = transform(s.cloud) if transform else s.cloud
+            renderer = Renderer(cloud, device=args.device)
+            row = scored(renderer, s, run_one(renderer, s.camera, photo, s.rough_position_world, s.pose, opts))
+            row.update(variant=name, preset=preset, points=len(cloud), density_m2=density_per_m2(cloud, s.pose.centre_world))
+            print(f"  {preset} / {name}: {json.dumps(row)}", flush=True)
+            rows.append(row)
+    header()
+    for name in names:
+        summarise(name, [r for r in rows if r["variant"] == name])
+    return rows
+
+
+def offsets(args) -> list[dict]:
+    s = generate_scene("intersection", 1, SynthOptions(width=1280, height=720, points=args.points,
+                                                         device=resolve_device(args.device)))
+    renderer = Renderer(s.cloud, device=args.device)
+    photo = to_gray_float(s.image_bgr)
+    rng = np.random.default_rng(0)
+    rows = []
+    for offset in (float(v) for v in args.offsets.split(",")):
+        for _ in range(args.repeats):
+            a = rng.uniform(0, 2 * np.pi)
+            pos = s.pose.centre_world + offset * np.array([np.cos(a), np.sin(a), 0.0])
+            row = scored(renderer, s, run_one(renderer, s.camera, photo, pos, s.pose, RegisterOptions()))
+            row.update(offset_m=offset)
+            print(f"  offset {offset:.1f} m: {json.dumps(row)}", flush=True)
+            rows.append(row)
+    header()
+    for offset in sorted({r["offset_m"] for r in rows}):
+        summarise(f"{offset:.1f} m", [r for r in rows if r["offset_m"] == offset])
+    return rows
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("what", choices=["variants", "offsets"])
+    ap.add_argument("--device", default="auto")
+    ap.add_argument("--presets", default=",".join(PRESETS))
+    ap.add_argument("--only", default="", help="comma-separated variant names (default: all)")
+    ap.add_argument("--points", type=int, default=3_000_000)
+    ap.add_argument("--offsets", default="0,1,2,3,4,6,8", help="offsets: horizontal distances (m)")
+    ap.add_argument("--repeats", type=int, default=2, help="offsets: random directions per distance")
+    ap.add_argument("--json", type=Path)
+    args = ap.parse_args()
+    rows = variants(args) if args.what == "variants" else offsets(args)
+    if args.json:
+        args.json.write_text(json.dumps({"what": args.what, "rows": rows}, indent=1))
+
+
+if __name__ == "__main__":
+    main()
