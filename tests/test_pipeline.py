@@ -206,7 +206,6 @@ def test_geometry_only_clouds_keep_the_verified_initial_pose(scene, monkeypatch)
     from roadreg.initial import InitialGuess
     from roadreg.io.images import read_image, to_gray_float
     from roadreg.pipeline import RegisterOptions, register
-    from roadreg.pose import Pose
 
     cloud = dataclasses.replace(read_cloud(scene / "cloud.laz"), rgb=None, intensity=None)
     camera = read_camera(scene / "camera.json")
