@@ -14,8 +14,8 @@ REFINE_METHODS = ("photometric", "edges")
 @dataclass(frozen=True)
 class RefineOptions:
     # photometric: the view's texture aligned with the photo (direct alignment); edges: point-to-line on photo
-    # edges. On 4 synthetic scenes x 2 starts (truth; 0.8 deg / 0.3 m off) photometric ended 0.27 deg / 0.12 m
-    # from the truth on average, edges 0.73 deg / 0.53 m (benchmarks/RESULTS.md)
+    # edges. Whole registration of the five textured presets (3 M points): photometric 0.026 deg / 0.011 m on
+    # average, edges 0.055-0.059 deg / 0.025-0.028 m (benchmarks/RESULTS.md, ablations)
     method: str = "photometric"
     # coarse to fine: (image scale, association radius in px at that scale); each level re-renders
     # and re-lifts the edges; the coarse levels see few, strong edges, so nearest-edge association holds
