@@ -267,6 +267,12 @@ def foreground(src: Any, cy: int, cx: int, radius: int, dmin: float, sp: ShadePa
     for _layer in range(sp.plane_layer):  # a runtime loop: one inlined copy of the window pass
         if win.n < 3.0 or win.occupied <= win.n or win.fit[3] <= 0.0:
             break
+        # only where the plane is oblique enough that its depth across the window exceeds half the layer's
+        # threshold; elsewhere the depth layer already holds the surface's points
+        cos_i = wp.max(wp.abs(win.fit[0] * ray[0] + win.fit[1] * ray[1] + win.fit[2] * ray[2]), 1.0e-3)
+        span = dmin * 2.0 * float(radius) / sp.focal * wp.sqrt(wp.max(1.0 - cos_i * cos_i, 0.0)) / cos_i
+        if span <= 0.5 * win.thr:
+            break
         wide = win
         wide.sel_point = win.ref + win.s / win.n
         wide.sel_normal = wp.vec3(win.fit[0], win.fit[1], win.fit[2])

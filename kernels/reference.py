@@ -114,7 +114,9 @@ def neighbor_render(pixel_points, pixel_index, depth_min, rays, R, t, up_cam, ra
     occupied = np.sum([p[..., 2] > 0 for p in pts], axis=0)
     on_plane = [(p[..., 2] > 0) & (np.abs(np.einsum("...i,...i->...", p[..., :3] - c, normal)) <= xi) for p in pts]
     n_plane = np.sum(on_plane, axis=0)
-    wide = (n >= 3) & (occupied > n) & planar & (n_plane > n) & plane_layer
+    cos_i = np.maximum(np.abs(np.einsum("...i,...i->...", normal, rays)), 1e-3)
+    span = dmin * 2.0 * radius / focal * np.sqrt(np.maximum(1.0 - cos_i**2, 0.0)) / cos_i
+    wide = (n >= 3) & (occupied > n) & planar & (span > 0.5 * (xi + xi_rel * dmin)) & (n_plane > n) & plane_layer
     fg = [np.where(wide, a, b) for a, b in zip(on_plane, fg)]
     n, c, C, normal, planar = _plane_fit(pts, fg)
     den = np.einsum("...i,...i->...", normal, rays)
