@@ -22,7 +22,6 @@ import numpy as np
 
 from roadreg.cloud import PointCloud
 from roadreg.device import resolve_device
-from roadreg.evaluate import cone_distance_errors
 from roadreg.initial import InitialGuessOptions
 from roadreg.io.images import to_gray_float
 from roadreg.pipeline import RegisterOptions
@@ -30,7 +29,7 @@ from roadreg.refine import RefineOptions
 from roadreg.render import RenderOptions, Renderer
 from roadreg.synth import SynthOptions, generate_scene
 
-from bench_accuracy import header, run_one, summarise
+from bench_accuracy import header, run_one, summarise, with_cones
 
 PRESETS = ("intersection", "straight-road", "campus", "parking-lot", "plaza")
 
@@ -61,14 +60,6 @@ def density_per_m2(cloud: PointCloud, centre_world: np.ndarray) -> float:
     return float(np.count_nonzero(d < 30.0) / (np.pi * 30.0**2))
 
 
-def scored(renderer, s, row: dict) -> dict:
-    pose = row.pop("_pose", None)
-    if pose is not None and len(s.cones_world) >= 2:
-        c = cone_distance_errors(renderer, s.camera, pose, s.cones_world, s.cones_px)
-        row["cones_rmse_pct"] = c["rmse_pct"]
-    return row
-
-
 def variants(args) -> list[dict]:
     names = args.only.split(",") if args.only else list(VARIANTS)
     rows = []
@@ -80,7 +71,7 @@ def variants(args) -> list[dict]:
             transform, opts = VARIANTS[name]
             cloud = transform(s.cloud) if transform else s.cloud
             renderer = Renderer(cloud, device=args.device)
-            row = scored(renderer, s, run_one(renderer, s.camera, photo, s.rough_position_world, s.pose, opts))
+            row = with_cones(renderer, s, run_one(renderer, s.camera, photo, s.rough_position_world, s.pose, opts))
             row.update(variant=name, preset=preset, points=len(cloud), density_m2=density_per_m2(cloud, s.pose.centre_world))
             print(f"  {preset} / {name}: {json.dumps(row)}", flush=True)
             rows.append(row)
@@ -101,7 +92,7 @@ def offsets(args) -> list[dict]:
         for _ in range(args.repeats):
             a = rng.uniform(0, 2 * np.pi)
             pos = s.pose.centre_world + offset * np.array([np.cos(a), np.sin(a), 0.0])
-            row = scored(renderer, s, run_one(renderer, s.camera, photo, pos, s.pose, RegisterOptions()))
+            row = with_cones(renderer, s, run_one(renderer, s.camera, photo, pos, s.pose, RegisterOptions()))
             row.update(offset_m=offset)
             print(f"  offset {offset:.1f} m: {json.dumps(row)}", flush=True)
             rows.append(row)

@@ -46,6 +46,15 @@ def run_one(renderer, camera, photo, position, truth: Pose, opts: RegisterOption
     return row
 
 
+def with_cones(renderer, scene, row: dict) -> dict:
+    """row (from run_one) with the synthetic scene's cone-pair ground-distance errors at the registered pose."""
+    pose = row.pop("_pose", None)
+    if pose is not None and len(scene.cones_world) >= 2:
+        c = cone_distance_errors(renderer, scene.camera, pose, scene.cones_world, scene.cones_px)
+        row.update(cones_max_pct=c["max_pct"], cones_median_pct=c["median_pct"], cones_rmse_pct=c["rmse_pct"])
+    return row
+
+
 def summarise(label: str, rows: list[dict]) -> None:
     ok = [r for r in rows if r["success"]]
     right = [r for r in ok if r["rot_deg"] < 5 and r["centre_m"] < 2]
@@ -77,11 +86,7 @@ def synth(args, opts: RegisterOptions) -> dict[str, list[dict]]:
             for k in range(int(args.positions)):
                 pos = s.rough_position_world if k == 0 else \
                     s.pose.centre_world + np.r_[rng.uniform(-2, 2, 2), rng.uniform(-0.5, 0.5)]
-                row = run_one(renderer, s.camera, photo, pos, s.pose, opts)
-                pose = row.pop("_pose", None)
-                if pose is not None and len(s.cones_world) >= 2:
-                    c = cone_distance_errors(renderer, s.camera, pose, s.cones_world, s.cones_px)
-                    row.update(cones_max_pct=c["max_pct"], cones_median_pct=c["median_pct"], cones_rmse_pct=c["rmse_pct"])
+                row = with_cones(renderer, s, run_one(renderer, s.camera, photo, pos, s.pose, opts))
                 print(f"  {preset} seed {seed} position {k}: {json.dumps(row)}", flush=True)
                 rows.append(row)
         out[preset] = rows

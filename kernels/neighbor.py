@@ -269,13 +269,14 @@ def foreground(src: Any, cy: int, cx: int, radius: int, dmin: float, sp: ShadePa
             break
         # only where the plane is oblique enough that its depth across the window exceeds half the layer's
         # threshold; elsewhere the depth layer already holds the surface's points
-        cos_i = wp.max(wp.abs(win.fit[0] * ray[0] + win.fit[1] * ray[1] + win.fit[2] * ray[2]), 1.0e-3)
+        normal = wp.vec3(win.fit[0], win.fit[1], win.fit[2])
+        cos_i = wp.max(wp.abs(wp.dot(normal, ray)), 1.0e-3)
         span = dmin * 2.0 * float(radius) / sp.focal * wp.sqrt(wp.max(1.0 - cos_i * cos_i, 0.0)) / cos_i
         if span <= 0.5 * win.thr:
             break
         wide = win
         wide.sel_point = win.ref + win.s / win.n
-        wide.sel_normal = wp.vec3(win.fit[0], win.fit[1], win.fit[2])
+        wide.sel_normal = normal
         wide.thr = sp.xi
         wide = window_moments(src, cy, cx, radius, wide)
         if wide.n > win.n:

@@ -1,11 +1,14 @@
-"""Shared by the refinements: the undistorted working view, pose change, and uncertainty from J^T J."""
+"""Shared by the refinements: the undistorted working view, one robust solve on SE(3), pose change, and
+uncertainty from J^T J."""
 from __future__ import annotations
 
 import cv2
 import numpy as np
+from scipy.optimize import least_squares
 
 from roadreg.camera import Camera
-from roadreg.pose import rotation_angle_deg
+from roadreg.pose import rotation_angle_deg, se3_exp
+from roadreg.refine.residuals import EdgeResiduals
 
 
 def working_view(camera: Camera, photo_gray: np.ndarray, work_side: int) -> tuple[Camera, np.ndarray]:
@@ -18,6 +21,16 @@ def working_view(camera: Camera, photo_gray: np.ndarray, work_side: int) -> tupl
         camera = camera.scaled(scale)
         photo = cv2.resize(photo, camera.size, interpolation=cv2.INTER_AREA)
     return camera, photo
+
+
+def solve_step(res: EdgeResiduals, T: np.ndarray, loss: str, f_scale: float,
+               max_nfev: int) -> tuple[np.ndarray, float, float]:
+    """T <- exp(d) T minimising res's point-to-line residuals (lines fixed), SciPy least_squares with the Warp
+    Jacobian; returns the new T_cam_from_world and how far it moved (deg, m)."""
+    sol = least_squares(lambda d: res.evaluate(d, T)[0], np.zeros(6), jac=lambda d: res.evaluate(d, T)[1],
+                        loss=loss, f_scale=f_scale, method="trf", x_scale="jac", max_nfev=max_nfev)
+    T_new = se3_exp(sol.x) @ T
+    return (T_new,) + moved(T_new, T)
 
 
 def moved(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:

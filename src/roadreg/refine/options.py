@@ -50,10 +50,12 @@ class RefineOptions:
     def __post_init__(self) -> None:
         if self.method not in REFINE_METHODS:
             raise InputError(f"unknown refinement method {self.method!r}; expected one of {', '.join(REFINE_METHODS)}")
-        for name in ("photometric_levels", "photometric_wide_start"):
-            levels = getattr(self, name)
-            if (name == "photometric_levels" and not levels) or any(not (0 < sc <= 1 and b >= 0) for sc, b in levels):
+        for name, levels in (("photometric_levels", self.photometric_levels),
+                             ("photometric_wide_start", self.photometric_wide_start)):
+            if any(not (0 < sc <= 1 and b >= 0) for sc, b in levels):
                 raise InputError(f"{name} must be (scale in (0, 1], blur >= 0) pairs, got {levels}")
+        if not self.photometric_levels:
+            raise InputError("photometric_levels needs at least one (scale, blur) level")
         if self.edges not in EDGE_METHODS:
             raise InputError(f"unknown edge extractor {self.edges!r}; expected one of {', '.join(EDGE_METHODS)}")
         if not self.levels or any(not (0 < sc <= 1 and r > 0) for sc, r in self.levels):

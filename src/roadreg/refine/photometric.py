@@ -19,11 +19,10 @@ import time
 
 import cv2
 import numpy as np
-from scipy.optimize import least_squares
 
 from roadreg.camera import Camera
-from roadreg.pose import Pose, se3_exp
-from roadreg.refine.geometry import moved, sigmas, working_view
+from roadreg.pose import Pose
+from roadreg.refine.geometry import sigmas, solve_step, working_view
 from roadreg.refine.options import RefineOptions
 from roadreg.refine.report import Refinement
 from roadreg.refine.residuals import EdgeResiduals
@@ -96,23 +95,18 @@ def _linearise(res: EdgeResiduals, values: np.ndarray, level: _Level, T: np.ndar
 
 def _align(renderer: Renderer, cam_full: Camera, photo_full: np.ndarray, T: np.ndarray,
            levels: tuple[tuple[float, float], ...], opts: RefineOptions):
-    """Coarse to fine over `levels` from T; returns (T, samples, values, finest level) or (None, reason)."""
+    """Coarse to fine over `levels` from T: (T, samples, values, finest level), or the reason it failed (str)."""
     res = values = level = None
     for scale, blur_px in levels:
         level = _Level(cam_full, photo_full, scale, blur_px, opts)
         res, values = _lift(renderer, level, T, opts)
         if res is None or res.n < opts.min_samples:
-            return None, f"the view rendered at scale {scale} has fewer than {opts.min_samples} textured pixels"
+            return f"the view rendered at scale {scale} has fewer than {opts.min_samples} textured pixels"
         for _ in range(opts.photometric_rounds):
             if np.count_nonzero(_linearise(res, values, level, T)) < opts.min_samples:
-                return None, (f"fewer than {opts.min_samples} rendered pixels land on the photo with texture at "
-                              f"scale {scale}: the pose is too far off")
-            T_start = T
-            sol = least_squares(lambda d, T0=T_start: res.evaluate(d, T0)[0], np.zeros(6),
-                                jac=lambda d, T0=T_start: res.evaluate(d, T0)[1], loss="cauchy",
-                                f_scale=opts.photometric_f_scale, method="trf", x_scale="jac", max_nfev=20)
-            T = se3_exp(sol.x) @ T_start
-            d_rot, d_pos = moved(T, T_start)
+                return (f"fewer than {opts.min_samples} rendered pixels land on the photo with texture at "
+                        f"scale {scale}: the pose is too far off")
+            T, d_rot, d_pos = solve_step(res, T, "cauchy", opts.photometric_f_scale, 20)
             log.debug("photometric scale %.3f blur %.1f: %d samples, moved %.4f deg %.4f m", scale, blur_px,
                       int(res.active.sum()), d_rot, d_pos)
             if d_rot < opts.converged_deg and d_pos < opts.converged_m:
@@ -144,10 +138,10 @@ def refine_photometric(renderer: Renderer, camera: Camera, photo_gray: np.ndarra
     runs, reasons = [], []
     for levels in schedules:
         out = _align(renderer, cam_full, photo_full, T0, levels, opts)
-        if out[0] is None:
-            reasons.append(out[1])
-            continue
-        runs.append((_similarity(renderer, cam_full, photo_full, out[0], opts),) + out)
+        if isinstance(out, str):
+            reasons.append(out)
+        else:
+            runs.append((_similarity(renderer, cam_full, photo_full, out[0], opts),) + out)
     if not runs:
         return Refinement(False, reasons[0], None, timings_s={"refine": time.perf_counter() - t0})
     similarity, T, res, values, level = max(runs, key=lambda run: run[0])

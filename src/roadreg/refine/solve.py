@@ -7,12 +7,11 @@ import time
 
 import cv2
 import numpy as np
-from scipy.optimize import least_squares
 
 from roadreg.camera import Camera
 from roadreg.edges import EdgeField, edge_mask, sample_edges, view_edge_mask
-from roadreg.pose import Pose, se3_exp
-from roadreg.refine.geometry import moved, sigmas, working_view
+from roadreg.pose import Pose
+from roadreg.refine.geometry import sigmas, solve_step, working_view
 from roadreg.refine.options import RefineOptions
 from roadreg.refine.photometric import refine_photometric
 from roadreg.refine.report import Refinement
@@ -70,12 +69,7 @@ def refine_edges(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, ini
             if associate(res, view_normal, field_, T, radius) < opts.min_samples:
                 return failed(f"fewer than {opts.min_samples} rendered edges lie within {radius:.0f} px of a photo "
                               f"edge at scale {scale}: the pose is too far off or the images share no edges")
-            T_start = T
-            sol = least_squares(lambda d, T0=T_start, r=res: r.evaluate(d, T0)[0], np.zeros(6),
-                                jac=lambda d, T0=T_start, r=res: r.evaluate(d, T0)[1], loss=opts.loss,
-                                f_scale=max(opts.f_scale_px, radius / 3.0), method="trf", x_scale="jac", max_nfev=30)
-            T = se3_exp(sol.x) @ T_start
-            d_rot, d_pos = moved(T, T_start)
+            T, d_rot, d_pos = solve_step(res, T, opts.loss, max(opts.f_scale_px, radius / 3.0), 30)
             log.debug("scale %.2f radius %.1f px: %d samples, moved %.4f deg %.4f m", scale, radius,
                       int(res.active.sum()), d_rot, d_pos)
             if d_rot < opts.converged_deg and d_pos < opts.converged_m:
