@@ -15,6 +15,7 @@ SHADE_HEADLIGHT = wp.constant(1)  # Lambert with the light at the camera: |n . r
 SHADE_SKY = wp.constant(2)  # Lambert with the light overhead: |n . up|
 SHADE_DEPTH = wp.constant(3)  # inverse depth, scaled by depth_ref / d
 NO_DEPTH = wp.constant(1.0e30)
+POSITIVE = wp.constant(0x7FFFFFFF)  # see the window functions
 MAX_RADIUS = 32  # the widest window served; the padded z-buffer image carries a border this wide
 
 
@@ -156,19 +157,19 @@ class ShadeParams:
 @wp.struct
 class Window:
     """Statistics of the points of one pixel's window that show its surface (see `foreground`):
-    count, sum and outer-product sum of the camera-frame points (relative to `ref`), the window's
-    minimum depth, how many of its pixels hold a point at all, the layer's selection (points within
-    `thr` of the plane through `sel_point` with unit normal `sel_normal`), and the fitted plane
-    `fit` (smallest eigenvector of the points' covariance; w = 1 when defined)."""
+    count, sum and outer-product sum (diagonal xx, yy, zz and off-diagonal xy, xz, yz terms) of the
+    camera-frame points relative to `ref`, the window's minimum and maximum depth, the layer's selection (points p with |p . sel_normal - sel_offset| <= thr) and the
+    fitted plane `fit` (smallest eigenvector of the points' covariance; w = 1 when defined)."""
 
     n: float
     s: wp.vec3
-    S: wp.mat33
+    s_diag: wp.vec3
+    s_off: wp.vec3
     dmin: float
     ref: wp.vec3
-    occupied: float
-    sel_point: wp.vec3
+    dmax: float
     sel_normal: wp.vec3
+    sel_offset: float
     thr: float
     fit: wp.vec4
 
@@ -183,146 +184,25 @@ class Hit:
 
 @wp.struct
 class Shading:
-    """IDW sums of one pixel's window and the offset of the point nearest to its 3D point."""
+    """IDW sums of one pixel's window and the offset of the point nearest to its 3D point (squared distance `best`)."""
 
     sw: float
     sv: float
+    best: float
     best_dy: int
     best_dx: int
 
 
-# The window functions below read `src`, a zero-bordered image of resolved points (the
-# padded z-buffer in global memory, or a shared-memory tile of it), around the centre
-# (cy, cx) in src's own indices. The border must be at least the radius wide: out-of-image
-# neighbours then read z = 0, i.e. empty, and no bounds checks are needed.
+@wp.struct
+class Weights:
+    """One pixel's IDW weight W = max(a - b d, 0) exp(|D - along (D . n)| neg_per_m), D = P_j - P, n the hit
+    normal: the paper's (a = xi + d_min, b = 1, neg_per_m = -1, along = 0) or the image-space one (a = 1,
+    b = 0, neg_per_m = -f / (z idw_px), along = n); see `pixel_weights`."""
 
-
-@wp.func
-def window_min_depth(src: Any, cy: int, cx: int, radius: int) -> float:
-    dmin = float(NO_DEPTH)
-    for dy in range(-radius, radius + 1):
-        for dx in range(-radius, radius + 1):
-            z = src[cy + dy, cx + dx][2]
-            if z > 0.0:
-                dmin = wp.min(dmin, z)
-    return dmin
-
-
-@wp.func
-def in_layer(win: Window, pv: wp.vec4) -> bool:
-    """Whether the resolved point pv (camera frame, z > 0 when present) belongs to the window's layer."""
-    return pv[2] > 0.0 and wp.abs(wp.dot(wp.vec3(pv[0], pv[1], pv[2]) - win.sel_point, win.sel_normal)) <= win.thr
-
-
-@wp.func
-def window_moments(src: Any, cy: int, cx: int, radius: int, win: Window) -> Window:
-    """win with the count and moments of the window's points in its layer, taken about win.ref (a point
-    near the surface on the pixel's ray, so that float32 sums stay well conditioned), and their plane."""
-    n = float(0.0)
-    occupied = float(0.0)
-    s = wp.vec3(0.0)
-    S = wp.mat33(0.0)
-    for dy in range(-radius, radius + 1):
-        for dx in range(-radius, radius + 1):
-            pv = src[cy + dy, cx + dx]
-            if pv[2] > 0.0:
-                occupied += 1.0
-            if in_layer(win, pv):
-                q = wp.vec3(pv[0], pv[1], pv[2]) - win.ref
-                n += 1.0
-                s += q
-                S += wp.outer(q, q)
-    out = win
-    out.n = n
-    out.s = s
-    out.S = S
-    out.occupied = occupied
-    out.fit = wp.vec4(0.0, 0.0, 1.0, 0.0)
-    if n >= 3.0:
-        c = s / n
-        out.fit = smallest_eigvec(S / n - wp.outer(c, c))
-    return out
-
-
-@wp.func
-def foreground(src: Any, cy: int, cx: int, radius: int, dmin: float, sp: ShadeParams, ray: wp.vec3) -> Window:
-    """The points of the pixel's window that show its surface, with their moments and plane.
-
-    First the paper's foreground: depth within xi (+ xi_rel d_min) of the window's minimum d_min, i.e.
-    within that of the plane z = d_min. On oblique ground far away one pixel spans decimetres of depth,
-    so that keeps only the window's near side; the plane through it then hits the ray off the points,
-    the pixel falls back to their centroid and shows the texture from nearer the camera (a shift of
-    about the radius, towards the image bottom). So when the window holds points beyond the depth
-    layer, those within xi of the depth layer's fitted plane are taken instead, if there are more of
-    them: the same surface farther back, not what lies behind it (a wall metres behind a pole is
-    metres off the pole's plane). xi_rel lets the depth layer span more than one image row there, so
-    that it defines a plane at all. With sp.plane_layer = 0 the paper's depth layer (xi alone) is kept."""
-    win = Window()
-    win.dmin = dmin
-    win.ref = ray * (dmin / ray[2])
-    win.sel_point = wp.vec3(0.0, 0.0, dmin)
-    win.sel_normal = wp.vec3(0.0, 0.0, 1.0)
-    win.thr = sp.xi + float(sp.plane_layer) * sp.xi_rel * dmin
-    win = window_moments(src, cy, cx, radius, win)
-    for _layer in range(sp.plane_layer):  # a runtime loop: one inlined copy of the window pass
-        if win.n < 3.0 or win.occupied <= win.n or win.fit[3] <= 0.0:
-            break
-        # only where the plane is oblique enough that its depth across the window exceeds half the layer's
-        # threshold; elsewhere the depth layer already holds the surface's points
-        normal = wp.vec3(win.fit[0], win.fit[1], win.fit[2])
-        cos_i = wp.max(wp.abs(wp.dot(normal, ray)), 1.0e-3)
-        span = dmin * 2.0 * float(radius) / sp.focal * wp.sqrt(wp.max(1.0 - cos_i * cos_i, 0.0)) / cos_i
-        if span <= 0.5 * win.thr:
-            break
-        wide = win
-        wide.sel_point = win.ref + win.s / win.n
-        wide.sel_normal = normal
-        wide.thr = sp.xi
-        wide = window_moments(src, cy, cx, radius, wide)
-        if wide.n > win.n:
-            win = wide
-    return win
-
-
-@wp.func
-def window_shading(src: Any, cy: int, cx: int, radius: int, win: Window, P: wp.vec3, normal: wp.vec3, xi: float,
-                   idw_px: float, focal: float) -> Shading:
-    """Weights over the window's layer (see `foreground`): the paper's W_j = (xi + d_min - d_j) exp(-D_j), D_j = |P_j - P| in m
-    (idw_px = 0), or W_j = exp(-D_j f / (z idw_px)) with D_j the distance within the surface (along it,
-    normal component removed) in pixels at the hit's depth z (idw_px > 0). The latter neither favours the
-    nearer points of an oblique surface nor the points that range noise lifted towards the camera (which
-    the z-buffer prefers), so texture edges stay where the surface has them."""
-    sw = float(0.0)
-    sv = float(0.0)
-    best = float(1.0e30)
-    best_dy = int(0)
-    best_dx = int(0)
-    per_m = float(1.0)
-    if idw_px > 0.0:
-        per_m = focal / (wp.max(P[2], 1.0e-6) * idw_px)
-    for dy in range(-radius, radius + 1):
-        for dx in range(-radius, radius + 1):
-            pv = src[cy + dy, cx + dx]
-            if in_layer(win, pv):
-                delta = wp.vec3(pv[0], pv[1], pv[2]) - P
-                dist = wp.length(delta)
-                wgt = float(0.0)
-                if idw_px <= 0.0:  # zero for plane-layer points deeper than d_min + xi
-                    wgt = wp.max(xi + win.dmin - pv[2], 0.0) * wp.exp(-dist)
-                else:
-                    wgt = wp.exp(-wp.length(delta - normal * wp.dot(delta, normal)) * per_m)
-                sw += wgt
-                sv += wgt * pv[3]
-                if dist < best:
-                    best = dist
-                    best_dy = dy
-                    best_dx = dx
-    out = Shading()
-    out.sw = sw
-    out.sv = sv
-    out.best_dy = best_dy
-    out.best_dx = best_dx
-    return out
+    a: float
+    b: float
+    neg_per_m: float
+    along: wp.vec3
 
 
 @wp.func
@@ -334,7 +214,7 @@ def surface_hit(win: Window, ray: wp.vec3, xi: float) -> Hit:
     hit is the ray's closest point to the centroid and, without a plane, the normal faces
     the camera."""
     c = win.s / win.n
-    C = win.S / win.n - wp.outer(c, c)
+    C = covariance(win)
     s0 = wp.length(win.ref)
     s_hit = s0 + wp.dot(c, ray)
     nrm = -ray
@@ -384,36 +264,279 @@ def pixel_value(sp: ShadeParams, sw: float, sv: float, hit: Hit, ray: wp.vec3) -
 
 
 @wp.func
-def shade_and_store(
-    src: Any,
-    cy: int,
-    cx: int,
-    pixel_index: wp.array2d(dtype=wp.int32),
-    y: int,
-    x: int,
-    radius: int,
-    win: Window,
-    ray: wp.vec3,
-    sp: ShadeParams,
-    maps: PixelMaps,
-):
-    """Plane hit, IDW shading and the outputs of pixel (y, x), whose window is centred at (cy, cx) of src."""
-    if win.dmin >= NO_DEPTH:
-        maps.gray[y, x] = 0.0
-        maps.depth[y, x] = 0.0
-        maps.xyz_local[y, x] = wp.vec3(0.0, 0.0, 0.0)
-        maps.normal_cam[y, x] = wp.vec3(0.0, 0.0, 0.0)
-        maps.source[y, x] = -1
-        maps.count[y, x] = 0
-        return
-    hit = surface_hit(win, ray, sp.xi)
-    sh = window_shading(src, cy, cx, radius, win, hit.P, hit.normal, sp.xi, sp.idw_px, sp.focal)
-    maps.gray[y, x] = pixel_value(sp, sh.sw, sh.sv, hit, ray)
-    maps.depth[y, x] = hit.P[2]
-    maps.xyz_local[y, x] = wp.transpose(sp.R) * (hit.P - sp.t)
-    maps.normal_cam[y, x] = hit.normal
-    maps.source[y, x] = pixel_index[y + sh.best_dy, x + sh.best_dx]
-    maps.count[y, x] = int(win.n)
+def store_empty(maps: PixelMaps, y: int, x: int):
+    maps.gray[y, x] = 0.0
+    maps.depth[y, x] = 0.0
+    maps.xyz_local[y, x] = wp.vec3(0.0, 0.0, 0.0)
+    maps.normal_cam[y, x] = wp.vec3(0.0, 0.0, 0.0)
+    maps.source[y, x] = -1
+    maps.count[y, x] = 0
+
+
+@wp.func_native("""
+#if defined(__CUDA_ARCH__)
+return false;
+#else
+return true;
+#endif
+""")
+def skips_points() -> bool:
+    """Whether the per-point steps below branch over points outside the layer: on the CPU, where that skips
+    their work (2x faster), not on CUDA, where a warp's lanes disagree on which points are in their layers
+    and the predicated sums would cost a select per accumulator; there a 0/1 weight masks them."""
+    ...
+
+
+@wp.func
+def in_layer(win: Window, pv: wp.vec4, plane: bool) -> bool:
+    """Whether the resolved point pv (camera frame, z > 0 when present) belongs to the window's layer; plane
+    False: the depth layer (sel_offset = d_min, every window point at least that deep), cheaper to test."""
+    if plane:
+        return pv[2] > 0.0 and wp.abs(wp.dot(wp.vec3(pv[0], pv[1], pv[2]), win.sel_normal) - win.sel_offset) <= win.thr
+    return pv[2] > 0.0 and pv[2] - win.sel_offset <= win.thr
+
+
+@wp.func
+def add_min_depth(dmin: float, pv: wp.vec4) -> float:
+    return wp.min(dmin, wp.where(pv[2] > 0.0, pv[2], NO_DEPTH))
+
+
+@wp.func
+def add_moments(win: Window, pv: wp.vec4, plane: bool) -> Window:
+    """win with pv added to its layer's count and moments (about win.ref) when it belongs to the layer,
+    and to the window's maximum depth."""
+    inside = in_layer(win, pv, plane)
+    out = win
+    out.dmax = wp.max(win.dmax, pv[2])
+    if skips_points() and not inside:
+        return out
+    w = wp.where(inside, 1.0, 0.0)
+    q = (wp.vec3(pv[0], pv[1], pv[2]) - win.ref) * w
+    out.n = win.n + w
+    out.s = win.s + q
+    out.s_diag = win.s_diag + wp.cw_mul(q, q)
+    out.s_off = win.s_off + wp.vec3(q[0] * q[1], q[0] * q[2], q[1] * q[2])
+    return out
+
+
+@wp.func
+def covariance(win: Window) -> wp.mat33:
+    """Covariance of the window's layer points (n >= 1)."""
+    c = win.s / win.n
+    d = win.s_diag / win.n - wp.cw_mul(c, c)
+    o = win.s_off / win.n - wp.vec3(c[0] * c[1], c[0] * c[2], c[1] * c[2])
+    return wp.mat33(d[0], o[0], o[1], o[0], d[1], o[2], o[1], o[2], d[2])
+
+
+@wp.func
+def with_plane(win: Window) -> Window:
+    """win with the plane fitted to its layer's points (w = 0 when fewer than 3 or not planar)."""
+    out = win
+    out.fit = wp.vec4(0.0, 0.0, 1.0, 0.0)
+    if win.n >= 3.0:
+        out.fit = smallest_eigvec(covariance(win))
+    return out
+
+
+@wp.func
+def depth_layer(dmin: float, sp: ShadeParams, ray: wp.vec3) -> Window:
+    """The paper's foreground layer of a window with minimum depth dmin, before its points are summed."""
+    win = Window()
+    win.dmin = dmin
+    win.ref = ray * (dmin / ray[2])
+    win.sel_normal = wp.vec3(0.0, 0.0, 1.0)
+    win.sel_offset = dmin
+    win.thr = sp.xi + float(sp.plane_layer) * sp.xi_rel * dmin
+    return win
+
+
+@wp.func
+def plane_layer(win: Window, radius: int, sp: ShadeParams, ray: wp.vec3) -> Window:
+    """The layer of the points within xi of win's fitted plane, before they are summed; thr < 0 (no layer)
+    unless the plane is defined, the window holds points beyond win's layer, and the plane is oblique enough
+    that its depth across the window exceeds half win's threshold (elsewhere win already holds the surface)."""
+    wide = win
+    wide.thr = -1.0
+    if win.n < 3.0 or win.dmax - win.sel_offset <= win.thr or win.fit[3] <= 0.0:
+        return wide
+    normal = wp.vec3(win.fit[0], win.fit[1], win.fit[2])
+    cos_i = wp.max(wp.abs(wp.dot(normal, ray)), 1.0e-3)
+    span = win.dmin * 2.0 * float(radius) / sp.focal * wp.sqrt(wp.max(1.0 - cos_i * cos_i, 0.0)) / cos_i
+    if span > 0.5 * win.thr:
+        wide.sel_normal = normal
+        wide.sel_offset = wp.dot(win.ref + win.s / win.n, normal)
+        wide.thr = sp.xi
+    return wide
+
+
+@wp.func
+def add_shading(sh: Shading, pv: wp.vec4, dy: int, dx: int, win: Window, hit: Hit, wt: Weights) -> Shading:
+    """sh with the window point pv (offset dy, dx) weighted in when it belongs to the window's layer."""
+    inside = in_layer(win, pv, True)
+    if skips_points() and not inside:
+        return sh
+    delta = wp.vec3(pv[0], pv[1], pv[2]) - hit.P
+    along = delta - wt.along * wp.dot(delta, hit.normal)
+    wgt = wp.where(inside, wp.max(wt.a - wt.b * pv[2], 0.0), 0.0) * wp.exp(wp.length(along) * wt.neg_per_m)
+    d2 = wp.length_sq(delta)
+    closer = inside and d2 < sh.best
+    out = sh
+    out.sw = sh.sw + wgt
+    out.sv = sh.sv + wgt * pv[3]
+    out.best = wp.where(closer, d2, sh.best)
+    out.best_dy = wp.where(closer, dy, sh.best_dy)
+    out.best_dx = wp.where(closer, dx, sh.best_dx)
+    return out
+
+
+@wp.func
+def pixel_weights(win: Window, hit: Hit, sp: ShadeParams) -> Weights:
+    """The paper's W_j = (xi + d_min - d_j) exp(-D_j), D_j = |P_j - P| in m (idw_px = 0; zero for plane-layer
+    points deeper than d_min + xi), or W_j = exp(-D_j f / (z idw_px)) with D_j the distance within the surface
+    (along it, normal component removed) in pixels at the hit's depth z (idw_px > 0). The latter neither
+    favours the nearer points of an oblique surface nor the points that range noise lifted towards the camera
+    (which the z-buffer prefers), so texture edges stay where the surface has them."""
+    wt = Weights()
+    if sp.idw_px > 0.0:
+        wt.a = 1.0
+        wt.b = 0.0
+        wt.neg_per_m = -sp.focal / (wp.max(hit.P[2], 1.0e-6) * sp.idw_px)
+        wt.along = hit.normal
+    else:
+        wt.a = sp.xi + win.dmin
+        wt.b = 1.0
+        wt.neg_per_m = -1.0
+        wt.along = wp.vec3(0.0)
+    return wt
+
+
+# The window passes read `src`, a zero-bordered image of resolved points (the padded
+# z-buffer in global memory, or a shared-memory tile of it), around the centre (cy, cx) in
+# src's own indices. The border must be at least the radius wide: out-of-image neighbours
+# then read z = 0, i.e. empty, and no bounds checks are needed. Row and first-column
+# indices are masked with POSITIVE (a no-op on them) and columns counted up from there, so
+# the compiler can drop the negative-index wrapping of tile reads (Python-style t[-1], 6
+# instructions a read) and, with a compile-time radius, address a row's reads by constant
+# offsets.
+
+
+def window_passes(static_radius: int | None = None):
+    """The window passes (min_depth, foreground, shade_and_store) for any radius given at run time
+    (static_radius None) or for one radius fixed at compile time, whose row loops are then unrolled
+    (the shared-memory kernel: 12 % fewer instructions; a fully unrolled window spills)."""
+    static = static_radius is not None
+    width = 2 * (static_radius or 0) + 1
+
+    @wp.func
+    def min_depth(src: Any, cy: int, cx: int, radius: int) -> float:
+        dmin = float(NO_DEPTH)
+        c0 = (cx - radius) & POSITIVE
+        for dy in range(-radius, radius + 1):
+            row = (cy + dy) & POSITIVE
+            if wp.static(static):
+                for k in range(wp.static(width)):
+                    dmin = add_min_depth(dmin, src[row, c0 + k])
+            else:
+                for k in range(2 * radius + 1):
+                    dmin = add_min_depth(dmin, src[row, c0 + k])
+        return dmin
+
+    @wp.func
+    def moments(src: Any, cy: int, cx: int, radius: int, layer: Window, plane: bool) -> Window:
+        """layer with the count and moments of the window's points in it, taken about layer.ref (a point near
+        the surface on the pixel's ray, so that float32 sums stay well conditioned), and their plane."""
+        out = layer
+        out.n = 0.0
+        out.dmax = 0.0
+        out.s = wp.vec3(0.0)
+        out.s_diag = wp.vec3(0.0)
+        out.s_off = wp.vec3(0.0)
+        c0 = (cx - radius) & POSITIVE
+        for dy in range(-radius, radius + 1):
+            row = (cy + dy) & POSITIVE
+            if wp.static(static):
+                for k in range(wp.static(width)):
+                    out = add_moments(out, src[row, c0 + k], plane)
+            else:
+                for k in range(2 * radius + 1):
+                    out = add_moments(out, src[row, c0 + k], plane)
+        return with_plane(out)
+
+    @wp.func
+    def foreground(src: Any, cy: int, cx: int, radius: int, dmin: float, sp: ShadeParams, ray: wp.vec3) -> Window:
+        """The points of the pixel's window that show its surface, with their moments and plane.
+
+        First the paper's foreground: depth within xi (+ xi_rel d_min) of the window's minimum d_min. On
+        oblique ground far away one pixel spans decimetres of depth, so that keeps only the window's near
+        side; the plane through it then hits the ray off the points, the pixel falls back to their centroid
+        and shows the texture from nearer the camera (a shift of about the radius, towards the image bottom).
+        So when the window holds points beyond the depth layer, those within xi of the depth layer's fitted
+        plane are taken instead (`plane_layer`), if there are more of them: the same surface farther back,
+        not what lies behind it (a wall metres behind a pole is metres off the pole's plane). xi_rel lets the
+        depth layer span more than one image row there, so that it defines a plane at all. With
+        sp.plane_layer = 0 the paper's depth layer (xi alone) is kept. An empty window (dmin = NO_DEPTH) gives
+        an empty layer."""
+        if dmin >= NO_DEPTH:
+            empty = Window()
+            empty.dmin = dmin
+            return empty
+        win = moments(src, cy, cx, radius, depth_layer(dmin, sp, ray), False)
+        if sp.plane_layer != 0:
+            wide = plane_layer(win, radius, sp, ray)
+            if wide.thr > 0.0:
+                wide = moments(src, cy, cx, radius, wide, True)
+                if wide.n > win.n:
+                    win = wide
+        return win
+
+    @wp.func
+    def shading(src: Any, cy: int, cx: int, radius: int, win: Window, hit: Hit, sp: ShadeParams) -> Shading:
+        """IDW sums over the window's layer (see `foreground` and `pixel_weights`)."""
+        wt = pixel_weights(win, hit, sp)
+        sh = Shading()
+        sh.best = 1.0e30
+        c0 = (cx - radius) & POSITIVE
+        for dy in range(-radius, radius + 1):
+            row = (cy + dy) & POSITIVE
+            if wp.static(static):
+                for k in range(wp.static(width)):
+                    sh = add_shading(sh, src[row, c0 + k], dy, k - radius, win, hit, wt)
+            else:
+                for k in range(2 * radius + 1):
+                    sh = add_shading(sh, src[row, c0 + k], dy, k - radius, win, hit, wt)
+        return sh
+
+    @wp.func
+    def shade_and_store(
+        src: Any,
+        cy: int,
+        cx: int,
+        pixel_index: wp.array2d(dtype=wp.int32),
+        y: int,
+        x: int,
+        radius: int,
+        win: Window,
+        ray: wp.vec3,
+        sp: ShadeParams,
+        maps: PixelMaps,
+    ):
+        """Plane hit, IDW shading and the outputs of pixel (y, x), whose window is centred at (cy, cx) of src."""
+        if win.dmin >= NO_DEPTH:
+            store_empty(maps, y, x)
+            return
+        hit = surface_hit(win, ray, sp.xi)
+        sh = shading(src, cy, cx, radius, win, hit, sp)
+        maps.gray[y, x] = pixel_value(sp, sh.sw, sh.sv, hit, ray)
+        maps.depth[y, x] = hit.P[2]
+        maps.xyz_local[y, x] = wp.transpose(sp.R) * (hit.P - sp.t)
+        maps.normal_cam[y, x] = hit.normal
+        maps.source[y, x] = pixel_index[y + sh.best_dy, x + sh.best_dx]
+        maps.count[y, x] = int(win.n)
+
+    return min_depth, foreground, shade_and_store
+
+
+window_min_depth, foreground, shade_and_store = window_passes()
 
 
 @wp.kernel
@@ -430,11 +553,7 @@ def neighbor_render(
     """One radius everywhere; depth_min is the window minimum from the separable passes."""
     y, x = wp.tid()
     ray = rays[y, x]
-    dmin = depth_min[y, x]
-    win = Window()
-    win.dmin = dmin
-    if dmin < NO_DEPTH:
-        win = foreground(padded_points, y + pad, x + pad, radius, dmin, sp, ray)
+    win = foreground(padded_points, y + pad, x + pad, radius, depth_min[y, x], sp, ray)
     shade_and_store(padded_points, y + pad, x + pad, pixel_index, y, x, radius, win, ray, sp, maps)
 
 
@@ -456,15 +575,10 @@ def neighbor_render_adaptive(
     cx = x + pad
     ray = rays[y, x]
     radius = radius_map[y, x]
-    dmin = window_min_depth(padded_points, cy, cx, radius)
-    win = Window()
-    win.dmin = dmin
-    if dmin < NO_DEPTH:
-        win = foreground(padded_points, cy, cx, radius, dmin, sp, ray)
-        while win.n < 3.0 and radius < max_radius:
-            radius += 1
-            dmin = window_min_depth(padded_points, cy, cx, radius)
-            win = foreground(padded_points, cy, cx, radius, dmin, sp, ray)
+    win = foreground(padded_points, cy, cx, radius, window_min_depth(padded_points, cy, cx, radius), sp, ray)
+    while win.dmin < NO_DEPTH and win.n < 3.0 and radius < max_radius:
+        radius += 1
+        win = foreground(padded_points, cy, cx, radius, window_min_depth(padded_points, cy, cx, radius), sp, ray)
     radius_map[y, x] = radius
     shade_and_store(padded_points, cy, cx, pixel_index, y, x, radius, win, ray, sp, maps)
 

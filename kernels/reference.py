@@ -60,13 +60,29 @@ def zbuffer(points: np.ndarray, R: np.ndarray, t: np.ndarray, cam: dict, far: fl
     return flat.reshape(cam["height"], cam["width"])
 
 
-def resolve(keys: np.ndarray, points: np.ndarray, values: np.ndarray, R: np.ndarray, t: np.ndarray):
-    """pixel_points (H, W, 4) camera-frame x, y, z, value (z = 0 when empty) and index (H, W) (-1 when empty)."""
+def morton_codes(points: np.ndarray, lo: np.ndarray, cells_per_m: float) -> np.ndarray:
+    """(N,) 30-bit Morton codes of points on a 1024^3 grid from lo, x in the lowest bit."""
+    cells = np.clip(((np.asarray(points, np.float32) - np.asarray(lo, np.float32)) * np.float32(cells_per_m)).astype(np.int64),
+                    0, 1023)
+    code = np.zeros(len(cells), np.int64)
+    for bit in range(10):
+        for axis in range(3):
+            code |= ((cells[:, axis] >> bit) & 1) << (3 * bit + axis)
+    return code
+
+
+def resolve(keys: np.ndarray, points: np.ndarray, values: np.ndarray, R: np.ndarray, t: np.ndarray,
+            order: np.ndarray | None = None):
+    """pixel_points (H, W, 4) camera-frame x, y, z, value (z = 0 when empty) and index (H, W) (-1 when empty).
+
+    points and values are in storage order; order maps a storage index to the cloud's (identity if None)."""
     empty = keys == EMPTY_KEY
     index = np.where(empty, -1, (keys & np.uint64(0xFFFFFFFF)).astype(np.int64))
     p = np.asarray(points, np.float64)[np.maximum(index, 0)] @ np.asarray(R, np.float64).T + t
     out = np.concatenate([p, np.asarray(values, np.float64)[np.maximum(index, 0)][..., None]], -1)
     out[empty] = 0.0
+    if order is not None:
+        index = np.where(empty, -1, np.asarray(order)[np.maximum(index, 0)])
     return out, index
 
 

@@ -4,7 +4,13 @@ The key packs camera depth in 0.1 mm units above the 32-bit point index, so the
 winner is the nearest point and, on equal quantised depth, the lowest index:
 deterministic on every device. Points are vec4 (local x, y, z, value) so that the
 resolve pass gathers each winner with one aligned 16-byte load.
-NumPy twin: roadreg.kernels.reference.zbuffer.
+
+The renderer stores the points in Morton (Z-curve) order of their position
+(`morton_codes`, then a radix sort): points next to each other in memory then
+land next to each other in the image, so a warp's atomics and the resolve's
+gathers hit the same cache lines instead of 32 random ones. Indices in keys are
+storage indices; the resolve pass maps them back to the cloud's own order.
+NumPy twins: roadreg.kernels.reference.zbuffer, resolve, morton_codes.
 """
 import warp as wp
 
@@ -15,6 +21,43 @@ wp.set_module_options({"enable_backward": False})
 
 EMPTY_KEY = wp.constant(wp.uint64(0xFFFFFFFFFFFFFFFF))
 DEPTH_UNITS_PER_M = wp.constant(10000.0)
+MORTON_BITS = 10  # per axis: 30-bit codes, a 1024^3 grid over the cloud's bounding box
+
+
+@wp.func
+def spread_bits(v: wp.uint32) -> wp.uint32:
+    """The low 10 bits of v moved to every third bit (bit k to bit 3k)."""
+    v = (v * wp.uint32(0x00010001)) & wp.uint32(0xFF0000FF)
+    v = (v * wp.uint32(0x00000101)) & wp.uint32(0x0F00F00F)
+    v = (v * wp.uint32(0x00000011)) & wp.uint32(0xC30C30C3)
+    v = (v * wp.uint32(0x00000005)) & wp.uint32(0x49249249)
+    return v
+
+
+@wp.kernel
+def morton_codes(
+    points: wp.array(dtype=wp.vec4),
+    lo: wp.vec3,
+    cells_per_m: float,
+    codes: wp.array(dtype=wp.int32),
+    index: wp.array(dtype=wp.int32),
+):
+    """Per point: its 30-bit Morton code on a 1024^3 grid from lo (x in the lowest bit), and its own index."""
+    i = wp.tid()
+    pv = points[i]
+    c = (wp.vec3(pv[0], pv[1], pv[2]) - lo) * cells_per_m
+    cx = wp.uint32(wp.clamp(int(c[0]), 0, 1023))
+    cy = wp.uint32(wp.clamp(int(c[1]), 0, 1023))
+    cz = wp.uint32(wp.clamp(int(c[2]), 0, 1023))
+    code = spread_bits(cx) | (spread_bits(cy) << wp.uint32(1)) | (spread_bits(cz) << wp.uint32(2))
+    codes[i] = wp.int32(code)
+    index[i] = i
+
+
+@wp.kernel
+def gather_points(src: wp.array(dtype=wp.vec4), order: wp.array(dtype=wp.int32), dst: wp.array(dtype=wp.vec4)):
+    i = wp.tid()
+    dst[i] = src[order[i]]
 
 
 @wp.kernel
@@ -46,12 +89,14 @@ def zbuffer_points(
 def resolve_zbuffer(
     keys: wp.array2d(dtype=wp.uint64),
     points: wp.array(dtype=wp.vec4),
+    order: wp.array(dtype=wp.int32),
     R: wp.mat33,
     t: wp.vec3,
     pixel_points: wp.array2d(dtype=wp.vec4),
     pixel_index: wp.array2d(dtype=wp.int32),
 ):
-    """Per pixel: the winning point in the camera frame and its value (x, y, z, v); z = 0 when empty."""
+    """Per pixel: the winning point in the camera frame and its value (x, y, z, v), z = 0 when empty, and its
+    index in the cloud (order[storage index]), -1 when empty."""
     y, x = wp.tid()
     k = keys[y, x]
     if k == EMPTY_KEY:
@@ -62,12 +107,12 @@ def resolve_zbuffer(
     pv = points[i]  # one aligned 16-byte gather: local xyz and the point's value
     p = R * wp.vec3(pv[0], pv[1], pv[2]) + t
     pixel_points[y, x] = wp.vec4(p[0], p[1], p[2], pv[3])
-    pixel_index[y, x] = i
+    pixel_index[y, x] = order[i]
 
 
 @wp.kernel
-def set_point_values(values: wp.array(dtype=float), points: wp.array(dtype=wp.vec4)):
-    """Write per-point values into the w component of (x, y, z, value) points."""
+def set_point_values(values: wp.array(dtype=float), order: wp.array(dtype=wp.int32), points: wp.array(dtype=wp.vec4)):
+    """Write per-point values (in the cloud's order) into the w component of the stored (x, y, z, value) points."""
     i = wp.tid()
     p = points[i]
-    points[i] = wp.vec4(p[0], p[1], p[2], values[i])
+    points[i] = wp.vec4(p[0], p[1], p[2], values[order[i]])

@@ -64,6 +64,18 @@ def scene(rng):
 
 
 @pytest.mark.parametrize("device", DEVICES)
+def test_points_are_stored_in_morton_order(device, rng):
+    _, cloud, _ = scene(rng)
+    renderer = Renderer(cloud, device=device)
+    order = renderer.order.numpy()
+    assert np.array_equal(np.sort(order), np.arange(len(cloud)))  # a permutation of the cloud
+    lo = cloud.xyz_local.min(axis=0)
+    codes = ref.morton_codes(cloud.xyz_local, lo, 1024.0 / float((cloud.xyz_local.max(axis=0) - lo).max()))
+    assert np.array_equal(order, np.argsort(codes, kind="stable"))  # the radix sort is stable too
+    assert np.array_equal(renderer.points.numpy()[:, :3], cloud.xyz_local[order])
+
+
+@pytest.mark.parametrize("device", DEVICES)
 def test_zbuffer_and_resolve_match_twin(device, rng):
     cam, cloud, pose = scene(rng)
     renderer = Renderer(cloud, device=device)
@@ -71,7 +83,9 @@ def test_zbuffer_and_resolve_match_twin(device, rng):
     params = camera_params(rcam)
     R = pose.R.astype(np.float32)
     t = (pose.R @ cloud.origin + pose.t).astype(np.float32)
-    keys_r = ref.zbuffer(cloud.xyz_local, R, t, params, far=2000.0)
+    order = renderer.order.numpy()
+    stored = cloud.xyz_local[order]  # keys hold storage indices
+    keys_r = ref.zbuffer(stored, R, t, params, far=2000.0)
     keys_k = buf.keys.numpy()
     same = keys_k == keys_r
     # float32 (kernel) vs float64-then-float32 (twin) depths can differ by one 0.1 mm unit or move a point
@@ -80,8 +94,8 @@ def test_zbuffer_and_resolve_match_twin(device, rng):
     depth_units = lambda k: (k >> np.uint64(32)).astype(np.int64)  # noqa: E731
     both = (keys_k != ref.EMPTY_KEY) & (keys_r != ref.EMPTY_KEY)
     assert np.abs(depth_units(keys_k[both]) - depth_units(keys_r[both])).max() <= 5000  # 0.5 m: the two walls
-    pp_r, idx_r = ref.resolve(keys_k, cloud.xyz_local, point_values(cloud, "rgb"), R, t)
-    assert np.array_equal(buf.pixel_index.numpy(), idx_r)
+    pp_r, idx_r = ref.resolve(keys_k, stored, point_values(cloud, "rgb")[order], R, t, order)
+    assert np.array_equal(buf.pixel_index.numpy(), idx_r)  # the cloud's own indices
     assert np.allclose(buf.pixel_points.numpy(), pp_r, atol=1e-5)
 
 

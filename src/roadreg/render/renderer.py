@@ -20,8 +20,10 @@ from roadreg.kernels.neighbor import (
     MAX_RADIUS, PixelMaps, ShadeParams, adaptive_radius, direct_render, front_rows, neighbor_render,
     neighbor_render_adaptive, window_min_cols, window_min_rows,
 )
-from roadreg.kernels.neighbor_tiled import BLOCK_THREADS, BLOCK_X, BLOCK_Y, TILE_RADIUS, neighbor_render_tiled
-from roadreg.kernels.zbuffer import resolve_zbuffer, set_point_values, zbuffer_points
+from roadreg.kernels.neighbor_tiled import BLOCK_THREADS, BLOCK_X, BLOCK_Y, TILE_RADIUS, TILED_KERNELS
+from roadreg.kernels.zbuffer import (
+    gather_points, morton_codes, resolve_zbuffer, set_point_values, zbuffer_points,
+)
 from roadreg.pose import Pose
 from roadreg.render.params import camera_params, to_warp_struct
 from roadreg.render.values import point_values, resolve_appearance
@@ -151,21 +153,37 @@ class Renderer:
         self.device = resolve_device(device)
         self.cloud = cloud
         self.options = options
-        # (x, y, z, value) per point; w holds the values of `self._appearance`, refilled when it changes.
+        # (x, y, z, value) per point in Morton order (kernels.zbuffer); w holds the values of
+        # `self._appearance`, refilled when it changes. self.order[i]: the cloud index of stored point i.
         xyzw = np.concatenate([cloud.xyz_local, np.zeros((len(cloud), 1), np.float32)], axis=1)
-        self.points = self.wp.array(xyzw, dtype=self.wp.vec4, device=self.device)
+        self.points, self.order = self._spatially_ordered(self.wp.array(xyzw, dtype=self.wp.vec4, device=self.device))
         self._appearance = "none"
         self._rays: dict[tuple, tuple] = {}
         self._buffers: dict[tuple[int, int], _Buffers] = {}
         # Shared-memory tiles pay off on CUDA; Warp's CPU backend runs one thread per block.
         self.use_tiled = self.device.startswith("cuda")
 
+    def _spatially_ordered(self, points):
+        """The points sorted by their Morton code, and the cloud index of each."""
+        wp, n = self.wp, len(self.cloud)
+        lo = self.cloud.xyz_local.min(axis=0)
+        extent = float((self.cloud.xyz_local.max(axis=0) - lo).max())
+        codes = wp.empty(2 * n, dtype=wp.int32, device=self.device)  # the radix sort's scratch doubles them
+        order = wp.empty(2 * n, dtype=wp.int32, device=self.device)
+        wp.launch(kernel=morton_codes, dim=n, inputs=[points, wp.vec3(*lo.astype(np.float32)), 1024.0 / max(extent, 1e-6)],
+                  outputs=[codes, order], device=self.device)
+        wp.utils.radix_sort_pairs(codes, order, n, 0, 30)
+        order = wp.clone(order[:n])
+        ordered = wp.empty(n, dtype=wp.vec4, device=self.device)
+        wp.launch(kernel=gather_points, dim=n, inputs=[points, order], outputs=[ordered], device=self.device)
+        return ordered, order
+
     # ------------------------------------------------------------------ cache
     def _use_values(self, appearance: str) -> None:
         """Make the points' w component hold the per-point values of `appearance`."""
         if appearance != self._appearance:
             values = self.wp.array(point_values(self.cloud, appearance), dtype=float, device=self.device)
-            self.wp.launch(kernel=set_point_values, dim=len(self.cloud), inputs=[values], outputs=[self.points],
+            self.wp.launch(kernel=set_point_values, dim=len(self.cloud), inputs=[values, self.order], outputs=[self.points],
                            device=self.device)
             self._appearance = appearance
 
@@ -222,7 +240,7 @@ class Renderer:
         buf.keys.fill_(wp.uint64(0xFFFFFFFFFFFFFFFF))
         wp.launch(kernel=zbuffer_points, dim=len(self.cloud), inputs=[self.points, R, t, params, float(opts.far)],
                   outputs=[buf.keys], device=self.device)
-        wp.launch(kernel=resolve_zbuffer, dim=shape, inputs=[buf.keys, self.points, R, t],
+        wp.launch(kernel=resolve_zbuffer, dim=shape, inputs=[buf.keys, self.points, self.order, R, t],
                   outputs=[buf.pixel_points, buf.pixel_index], device=self.device)
         sp = ShadeParams()
         sp.R, sp.t, sp.xi, sp.xi_rel, sp.depth_ref = R, t, float(opts.xi), float(opts.xi_rel), float(opts.depth_ref)
@@ -247,8 +265,8 @@ class Renderer:
             radius = int(opts.radius)
             if self.use_tiled and radius <= TILE_RADIUS:
                 grid = (-(-cam.height // BLOCK_Y), -(-cam.width // BLOCK_X))
-                wp.launch_tiled(kernel=neighbor_render_tiled, dim=grid,
-                                inputs=[buf.padded_points, MAX_RADIUS, buf.pixel_index, rays, radius, sp, buf.maps],
+                wp.launch_tiled(kernel=TILED_KERNELS[radius], dim=grid,
+                                inputs=[buf.padded_points, MAX_RADIUS, buf.pixel_index, rays, sp, buf.maps],
                                 block_dim=BLOCK_THREADS, device=self.device)
             else:
                 self._window_min(buf, radius)
