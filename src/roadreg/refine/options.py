@@ -17,8 +17,9 @@ class RefineOptions:
     # edges. Whole registration of the five textured presets (3 M points): photometric 0.026 deg / 0.011 m on
     # average, edges 0.055-0.059 deg / 0.025-0.028 m (benchmarks/RESULTS.md, ablations)
     method: str = "photometric"
-    # coarse to fine: (image scale, association radius in px at that scale); each level re-renders
-    # and re-lifts the edges; the coarse levels see few, strong edges, so nearest-edge association holds
+    # coarse to fine: (image scale, association radius in px at that scale); each new scale re-renders and
+    # re-lifts the edges (a level at the scale of the one before keeps its 3D samples and shrinks the radius);
+    # the coarse levels see few, strong edges, so nearest-edge association holds
     levels: tuple[tuple[float, float], ...] = ((0.25, 6.0), (0.5, 5.0), (1.0, 4.0), (1.0, 2.5))
     rounds: int = 5  # re-associations per level at most (stops earlier when the pose stops moving)
     max_normal_angle_deg: float = 25.0  # a photo edge must run within this of the rendered edge's direction

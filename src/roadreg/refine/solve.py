@@ -60,9 +60,12 @@ def refine_edges(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, ini
     def failed(reason: str, **kw) -> Refinement:
         return Refinement(False, reason, None, timings_s={"refine": time.perf_counter() - t0}, **kw)
 
+    lifted_scale = None
     for scale, radius in opts.levels:
         cam, field_ = level(scale)
-        res, view_normal = lift(cam, T)
+        if scale != lifted_scale:  # a level at the same scale keeps the 3D samples: the pose barely moved
+            res, view_normal = lift(cam, T)
+            lifted_scale = scale
         if res.n < opts.min_samples:
             return failed(f"the rendered view has only {res.n} edge samples (need {opts.min_samples})")
         for _ in range(opts.rounds):
