@@ -115,6 +115,24 @@ def test_refine_converges_when_the_photo_shows_the_cloud_itself(self_scene, meth
     assert out.rms_px < 1.5 and out.inlier_fraction > 0.6 and out.sigma_rot_deg < 0.1
 
 
+def test_edge_refinement_renders_once_per_scale(self_scene, monkeypatch):
+    """Levels at the scale of the one before keep the lifted 3D samples: a render per distinct scale."""
+    s, renderer, photo = self_scene
+    sizes = []
+    real_render = renderer.render
+
+    def counting_render(camera, pose, options=None):
+        sizes.append(camera.size)
+        return real_render(camera, pose, options)
+
+    monkeypatch.setattr(renderer, "render", counting_render)
+    opts = RefineOptions(method="edges", levels=((0.5, 5.0), (1.0, 4.0), (1.0, 2.5), (1.0, 2.0)))
+    out = refine(renderer, s.camera, photo, s.pose.perturbed(np.r_[0.05, 0.0, 0.0, 0.0, np.radians(0.3), 0.0]), opts)
+    assert out.success, out.reason
+    assert sizes == [(480, 270), (960, 540)]
+    assert out.pose.rotation_error_deg(s.pose) < 0.1
+
+
 def test_photometric_refinement_on_a_synthetic_photo():
     """The real task: a photo under another sun, with moved cars and lens distortion, from the issue's
     1 deg / 0.5 m, to its 0.05 deg / 0.03 m."""

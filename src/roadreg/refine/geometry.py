@@ -23,17 +23,13 @@ def working_view(camera: Camera, photo_gray: np.ndarray, work_side: int) -> tupl
     return camera, photo
 
 
-def solve_step(res: EdgeResiduals, T: np.ndarray, loss: str, f_scale: float,
-               max_nfev: int) -> tuple[np.ndarray, float, float]:
+def solve_step(res: EdgeResiduals, T: np.ndarray, loss: str, f_scale: float, max_nfev: int,
+               tol: float = 1e-8) -> tuple[np.ndarray, float, float]:
     """T <- exp(d) T minimising res's point-to-line residuals (lines fixed), SciPy least_squares with the Warp
-    Jacobian; returns the new T_cam_from_world and how far it moved (deg, m).
-
-    Tolerances 1e-6 instead of SciPy's 1e-8: the lines are re-fixed after each solve anyway, and the tighter
-    ones mostly ran to max_nfev (photometric, three scenes from 1 deg / 0.5 m: 45-57 % fewer evaluations,
-    end errors the same or smaller)."""
+    Jacobian (ftol = xtol = tol); returns the new T_cam_from_world and how far it moved (deg, m)."""
     sol = least_squares(lambda d: res.evaluate(d, T)[0], np.zeros(6), jac=lambda d: res.evaluate(d, T)[1],
                         loss=loss, f_scale=f_scale, method="trf", x_scale="jac", max_nfev=max_nfev,
-                        ftol=1e-6, xtol=1e-6)
+                        ftol=tol, xtol=tol)
     T_new = se3_exp(sol.x) @ T
     return (T_new,) + moved(T_new, T)
 

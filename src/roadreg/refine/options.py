@@ -42,6 +42,9 @@ class RefineOptions:
     # but drove campus 1 from 0.21 to 1.9 deg (tree shadows); () runs photometric_levels alone
     photometric_wide_start: tuple[tuple[float, float], ...] = ((0.25, 4.0),)
     photometric_rounds: int = 10
+    # SciPy ftol = xtol of each solve: SciPy's 1e-8 mostly ran to 20 evaluations; 1e-6 took 45-57 % fewer and
+    # ended as close or closer on three scenes from 1 deg / 0.5 m (the lines are re-fixed after each solve)
+    photometric_tol: float = 1e-6
     photometric_samples: int = 30000  # textured pixels of the view lifted to 3D per level
     gradient_quantile: float = 0.7  # the view's pixels with a normalised gradient above this quantile
     photometric_f_scale: float = 0.2  # Cauchy scale in normalised intensity (0.5 drifted 0.19-0.24 deg from truth)
@@ -55,6 +58,8 @@ class RefineOptions:
                              ("photometric_wide_start", self.photometric_wide_start)):
             if any(not (0 < sc <= 1 and b >= 0) for sc, b in levels):
                 raise InputError(f"{name} must be (scale in (0, 1], blur >= 0) pairs, got {levels}")
+        if not self.photometric_tol > 0:
+            raise InputError(f"photometric_tol must be > 0, got {self.photometric_tol}")
         if not self.photometric_levels:
             raise InputError("photometric_levels needs at least one (scale, blur) level")
         if self.edges not in EDGE_METHODS:

@@ -106,7 +106,7 @@ def _align(renderer: Renderer, cam_full: Camera, photo_full: np.ndarray, T: np.n
             if np.count_nonzero(_linearise(res, values, level, T)) < opts.min_samples:
                 return (f"fewer than {opts.min_samples} rendered pixels land on the photo with texture at "
                         f"scale {scale}: the pose is too far off")
-            T, d_rot, d_pos = solve_step(res, T, "cauchy", opts.photometric_f_scale, 20)
+            T, d_rot, d_pos = solve_step(res, T, "cauchy", opts.photometric_f_scale, 20, opts.photometric_tol)
             log.debug("photometric scale %.3f blur %.1f: %d samples, moved %.4f deg %.4f m", scale, blur_px,
                       int(res.active.sum()), d_rot, d_pos)
             if d_rot < opts.converged_deg and d_pos < opts.converged_m:
