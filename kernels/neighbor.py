@@ -1,7 +1,10 @@
 """Neighbor rendering per pixel: foreground filter, plane fit, ray-plane intersection, IDW shading.
 
 Inputs are the resolved z-buffer (camera-frame point and value per pixel) and the
-window minimum of depth. NumPy twin: roadreg.kernels.reference.neighbor_render.
+window minimum of depth. The per-point steps (add_moments, add_shading) hold the math;
+`window_passes` loops them over a pixel's window for a run-time radius (these kernels)
+or a compile-time one (kernels.neighbor_tiled). NumPy twin:
+roadreg.kernels.reference.neighbor_render.
 """
 from typing import Any
 
