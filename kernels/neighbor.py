@@ -423,7 +423,7 @@ def pixel_weights(win: Window, hit: Hit, sp: ShadeParams) -> Weights:
 # offsets.
 
 
-def window_passes(static_radius: int | None = None):
+def window_passes(static_radius: int | None = None) -> "tuple[wp.Function, wp.Function, wp.Function]":
     """The window passes (min_depth, foreground, shade_and_store) for any radius given at run time
     (static_radius None) or for one radius fixed at compile time, whose row loops are then unrolled
     (the shared-memory kernel: 12 % fewer instructions; a fully unrolled window spills)."""

@@ -17,7 +17,7 @@ BLOCK_Y = 8
 BLOCK_THREADS = BLOCK_X * BLOCK_Y
 
 
-def _tiled_kernel(radius: int):
+def _tiled_kernel(radius: int) -> wp.Kernel:
     """The kernel for one radius; forward only, fast math (the CUDA path's exp, sqrt and divisions)."""
     min_depth, foreground, shade_and_store = window_passes(radius)
     tile_h, tile_w = BLOCK_Y + 2 * radius, BLOCK_X + 2 * radius
