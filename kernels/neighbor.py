@@ -161,8 +161,9 @@ class ShadeParams:
 class Window:
     """Statistics of the points of one pixel's window that show its surface (see `foreground`):
     count, sum and outer-product sum (diagonal xx, yy, zz and off-diagonal xy, xz, yz terms) of the
-    camera-frame points relative to `ref`, the window's minimum and maximum depth, the layer's selection (points p with |p . sel_normal - sel_offset| <= thr) and the
-    fitted plane `fit` (smallest eigenvector of the points' covariance; w = 1 when defined)."""
+    camera-frame points relative to `ref`, the window's minimum and maximum depth, the layer's
+    selection (points p with |p . sel_normal - sel_offset| <= thr) and the fitted plane `fit`
+    (smallest eigenvector of the points' covariance; w = 1 when defined)."""
 
     n: float
     s: wp.vec3

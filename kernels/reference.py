@@ -60,12 +60,12 @@ def zbuffer(points: np.ndarray, R: np.ndarray, t: np.ndarray, cam: dict, far: fl
     return flat.reshape(cam["height"], cam["width"])
 
 
-def morton_codes(points: np.ndarray, lo: np.ndarray, cells_per_m: float) -> np.ndarray:
-    """(N,) 30-bit Morton codes of points on a 1024^3 grid from lo, x in the lowest bit."""
+def morton_codes(points: np.ndarray, lo: np.ndarray, cells_per_m: float, bits: int = 10) -> np.ndarray:
+    """(N,) 3 x bits-bit Morton codes of points on a (2^bits)^3 grid from lo, x in the lowest bit."""
     cells = np.clip(((np.asarray(points, np.float32) - np.asarray(lo, np.float32)) * np.float32(cells_per_m)).astype(np.int64),
-                    0, 1023)
+                    0, (1 << bits) - 1)
     code = np.zeros(len(cells), np.int64)
-    for bit in range(10):
+    for bit in range(bits):
         for axis in range(3):
             code |= ((cells[:, axis] >> bit) & 1) << (3 * bit + axis)
     return code

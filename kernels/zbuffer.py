@@ -21,7 +21,9 @@ wp.set_module_options({"enable_backward": False})
 
 EMPTY_KEY = wp.constant(wp.uint64(0xFFFFFFFFFFFFFFFF))
 DEPTH_UNITS_PER_M = wp.constant(10000.0)
-MORTON_BITS = 10  # per axis: 30-bit codes, a 1024^3 grid over the cloud's bounding box
+MORTON_BITS = 10  # per axis (spread_bits spreads 10): 30-bit codes, a 1024^3 grid over the cloud's bounding box
+MORTON_CELLS = 1 << MORTON_BITS
+MORTON_MAX_CELL = wp.constant(MORTON_CELLS - 1)
 
 
 @wp.func
@@ -46,9 +48,9 @@ def morton_codes(
     i = wp.tid()
     pv = points[i]
     c = (wp.vec3(pv[0], pv[1], pv[2]) - lo) * cells_per_m
-    cx = wp.uint32(wp.clamp(int(c[0]), 0, 1023))
-    cy = wp.uint32(wp.clamp(int(c[1]), 0, 1023))
-    cz = wp.uint32(wp.clamp(int(c[2]), 0, 1023))
+    cx = wp.uint32(wp.clamp(int(c[0]), 0, MORTON_MAX_CELL))
+    cy = wp.uint32(wp.clamp(int(c[1]), 0, MORTON_MAX_CELL))
+    cz = wp.uint32(wp.clamp(int(c[2]), 0, MORTON_MAX_CELL))
     code = spread_bits(cx) | (spread_bits(cy) << wp.uint32(1)) | (spread_bits(cz) << wp.uint32(2))
     codes[i] = wp.int32(code)
     index[i] = i

@@ -66,8 +66,8 @@ def refine_edges(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, ini
         if scale != lifted_scale:  # a level at the same scale keeps the 3D samples: the pose barely moved
             res, view_normal = lift(cam, T)
             lifted_scale = scale
-        if res.n < opts.min_samples:
-            return failed(f"the rendered view has only {res.n} edge samples (need {opts.min_samples})")
+            if res.n < opts.min_samples:
+                return failed(f"the rendered view has only {res.n} edge samples (need {opts.min_samples})")
         for _ in range(opts.rounds):
             if associate(res, view_normal, field_, T, radius) < opts.min_samples:
                 return failed(f"fewer than {opts.min_samples} rendered edges lie within {radius:.0f} px of a photo "

@@ -22,7 +22,7 @@ from roadreg.kernels.neighbor import (
 )
 from roadreg.kernels.neighbor_tiled import BLOCK_THREADS, BLOCK_X, BLOCK_Y, TILE_RADIUS, TILED_KERNELS
 from roadreg.kernels.zbuffer import (
-    gather_points, morton_codes, resolve_zbuffer, set_point_values, zbuffer_points,
+    MORTON_BITS, MORTON_CELLS, gather_points, morton_codes, resolve_zbuffer, set_point_values, zbuffer_points,
 )
 from roadreg.pose import Pose
 from roadreg.render.params import camera_params, to_warp_struct
@@ -170,9 +170,9 @@ class Renderer:
         extent = float((self.cloud.xyz_local.max(axis=0) - lo).max())
         codes = wp.empty(2 * n, dtype=wp.int32, device=self.device)  # the radix sort's scratch doubles them
         order = wp.empty(2 * n, dtype=wp.int32, device=self.device)
-        wp.launch(kernel=morton_codes, dim=n, inputs=[points, wp.vec3(*lo.astype(np.float32)), 1024.0 / max(extent, 1e-6)],
+        wp.launch(kernel=morton_codes, dim=n, inputs=[points, wp.vec3(*lo.astype(np.float32)), MORTON_CELLS / max(extent, 1e-6)],
                   outputs=[codes, order], device=self.device)
-        wp.utils.radix_sort_pairs(codes, order, n, 0, 30)
+        wp.utils.radix_sort_pairs(codes, order, n, 0, 3 * MORTON_BITS)
         order = wp.clone(order[:n])
         ordered = wp.empty(n, dtype=wp.vec4, device=self.device)
         wp.launch(kernel=gather_points, dim=n, inputs=[points, order], outputs=[ordered], device=self.device)
