@@ -1,7 +1,7 @@
 """Initial-guess accuracy and time on synthetic scenes and on the real cases of ../shared/realdata.
 
     python benchmarks/bench_initial.py synth --presets intersection,straight-road --seeds 1,2,3 [--offsets 3]
-    python benchmarks/bench_initial.py real --positions 0,1,2 [--sources hku-mlcc] [--pitches 0,12]
+    python benchmarks/bench_initial.py real --positions 0,1,2 [--sources hku-mlcc] [--pitches 0,12] [--yaws 16] [--work-side 400]
 
 Per run: rotation error (deg), centre error (m), success as reported, and whether the
 pose is within 5 deg / 2 m and 1 deg / 0.5 m. A reported success outside 5 deg / 2 m
@@ -105,10 +105,16 @@ def main() -> None:
     ap.add_argument("--sources", default="")
     ap.add_argument("--positions", default="0,1,2")
     ap.add_argument("--pitches", default="", help="virtual camera pitches (deg), default the options'")
+    ap.add_argument("--yaws", type=int, default=0, help="virtual camera yaws over 360 deg; 0: the options'")
+    ap.add_argument("--work-side", type=int, default=0, help="matching size (px, longer side); 0: the options'")
     args = ap.parse_args()
     kw = {"matcher": args.matcher}
     if args.pitches:
         kw["pitches_deg"] = tuple(float(v) for v in args.pitches.split(","))
+    if args.yaws:
+        kw["yaws"] = args.yaws
+    if args.work_side:
+        kw["work_side"] = args.work_side
     (synth if args.what == "synth" else real)(args, InitialGuessOptions(**kw))
 
 

@@ -44,6 +44,10 @@ def test_xfeat_is_deterministic_and_respects_the_mask(photo):
     mask[:, : photo.shape[1] // 2] = True
     left = m.features(photo, mask)
     assert 0 < len(left) < len(a) and (left.keypoints_px[:, 0] < photo.shape[1] / 2).all()
+    # a blank view (a render that shows nothing) has no keypoints, and matching it finds nothing
+    none = m.features(np.full(photo.shape, 0.5, np.float32))
+    assert len(none) == 0 and none.descriptors.shape == (0, a.descriptors.shape[1])
+    assert len(m.match(a, none)) == 0
 
 
 def test_mutual_nearest_and_ratio():

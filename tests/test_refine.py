@@ -166,6 +166,8 @@ def test_refine_options_are_checked():
         RefineOptions(method="sam")
     with pytest.raises(InputError, match="photometric_wide_start"):
         RefineOptions(photometric_wide_start=((0.25, -1.0),))
+    with pytest.raises(InputError, match="photometric_samples"):
+        RefineOptions(photometric_samples=10)
 
 
 @pytest.mark.parametrize("method", ["canny", "lsd"])

@@ -16,6 +16,7 @@ import numpy as np
 
 from roadreg.match.base import Features, Matches, mutual_nearest
 from roadreg.match.onnx import load_session
+from roadreg.sampling import sample_at
 
 MODEL = Path(str(resources.files("roadreg.data") / "models" / "xfeat.onnx"))
 
@@ -71,12 +72,12 @@ def _sample(feats: np.ndarray, x: np.ndarray, y: np.ndarray, w: int, h: int) -> 
     c, fh, fw = feats.shape
     gx = 2.0 * x / (w - 1) - 1.0
     gy = 2.0 * y / (h - 1) - 1.0
-    mx = (((gx + 1) * fw - 1) / 2).astype(np.float32).reshape(1, -1)
-    my = (((gy + 1) * fh - 1) / 2).astype(np.float32).reshape(1, -1)
+    mx = ((gx + 1) * fw - 1) / 2
+    my = ((gy + 1) * fh - 1) / 2
     out = np.empty((x.size, c), np.float32)
     if x.size == 0:
         return out
     for k0 in range(0, c, 4):  # cv2.remap takes up to 4 channels at a time
         chunk = np.ascontiguousarray(feats[k0:k0 + 4].transpose(1, 2, 0))
-        out[:, k0:k0 + 4] = cv2.remap(chunk, mx, my, cv2.INTER_CUBIC, borderMode=cv2.BORDER_CONSTANT).reshape(-1, 4)
+        out[:, k0:k0 + 4] = sample_at(chunk, mx, my, cv2.INTER_CUBIC).reshape(x.size, -1)
     return out

@@ -60,6 +60,9 @@ class RefineOptions:
                 raise InputError(f"{name} must be (scale in (0, 1], blur >= 0) pairs, got {levels}")
         if not self.photometric_tol > 0:
             raise InputError(f"photometric_tol must be > 0, got {self.photometric_tol}")
+        if self.photometric_samples < self.min_samples:
+            raise InputError(f"photometric_samples ({self.photometric_samples}) must be at least min_samples "
+                             f"({self.min_samples})")
         if not self.photometric_levels:
             raise InputError("photometric_levels needs at least one (scale, blur) level")
         if self.edges not in EDGE_METHODS:

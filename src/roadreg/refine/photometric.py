@@ -28,6 +28,7 @@ from roadreg.refine.report import Refinement
 from roadreg.refine.residuals import EdgeResiduals
 from roadreg.render import Renderer
 from roadreg.render.fill import fill_holes
+from roadreg.sampling import sample_at
 from roadreg.similarity import local_ncc, local_normalise
 
 log = logging.getLogger(__name__)
@@ -47,9 +48,7 @@ def _gradient(img: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _sample(img: np.ndarray, uv: np.ndarray, outside: float) -> np.ndarray:
-    m = uv.astype(np.float32)
-    return cv2.remap(img, m[:, :1].T.copy(), m[:, 1:].T.copy(), cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
-                     borderValue=outside).ravel()
+    return sample_at(img, uv[:, 0], uv[:, 1], border_value=outside)
 
 
 class _Level:

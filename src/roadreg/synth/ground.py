@@ -10,6 +10,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from roadreg.sampling import sample_at
 from roadreg.synth.noise import noise_field
 
 WHITE_PAINT = (0.80, 0.80, 0.76)
@@ -38,15 +39,10 @@ class GroundMap:
 
     def sample(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Bilinear albedo (N, 3) and reflectance (N,) at scene-local points xy (N, 2)."""
-        n = xy.shape[0]
-        width = 1024  # remap wants maps under 32767 on a side: lay the N samples out as rows of 1024
-        rows = -(-n // width)
-        pad = rows * width - n
-        col = np.pad((xy[:, 0] - self.x0) / self.res - 0.5, (0, pad)).astype(np.float32).reshape(rows, width)
-        row = np.pad((xy[:, 1] - self.y0) / self.res - 0.5, (0, pad)).astype(np.float32).reshape(rows, width)
-        albedo = cv2.remap(self.albedo, col, row, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).reshape(-1, 3)[:n]
-        refl = cv2.remap(self.reflectance, col, row, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).reshape(-1)[:n]
-        return albedo, refl
+        col = (xy[:, 0] - self.x0) / self.res - 0.5
+        row = (xy[:, 1] - self.y0) / self.res - 0.5
+        return (sample_at(self.albedo, col, row, border=cv2.BORDER_REPLICATE),
+                sample_at(self.reflectance, col, row, border=cv2.BORDER_REPLICATE))
 
 
 class GroundPainter:
