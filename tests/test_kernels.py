@@ -5,6 +5,7 @@ import pytest
 from conftest import warp_devices
 from roadreg.camera import Camera
 from roadreg.kernels import reference as ref
+from roadreg.kernels.zbuffer import MORTON_BITS, MORTON_CELLS
 from roadreg.pose import Pose
 from roadreg.render import RenderOptions, Renderer
 from roadreg.render.params import camera_params, to_warp_struct
@@ -70,7 +71,8 @@ def test_points_are_stored_in_morton_order(device, rng):
     order = renderer.order.numpy()
     assert np.array_equal(np.sort(order), np.arange(len(cloud)))  # a permutation of the cloud
     lo = cloud.xyz_local.min(axis=0)
-    codes = ref.morton_codes(cloud.xyz_local, lo, 1024.0 / float((cloud.xyz_local.max(axis=0) - lo).max()), bits=10)
+    cells_per_m = MORTON_CELLS / float((cloud.xyz_local.max(axis=0) - lo).max())
+    codes = ref.morton_codes(cloud.xyz_local, lo, cells_per_m, bits=MORTON_BITS)
     assert np.array_equal(order, np.argsort(codes, kind="stable"))  # the radix sort is stable too
     assert np.array_equal(renderer.points.numpy()[:, :3], cloud.xyz_local[order])
 

@@ -75,9 +75,7 @@ def _sample(feats: np.ndarray, x: np.ndarray, y: np.ndarray, w: int, h: int) -> 
     mx = ((gx + 1) * fw - 1) / 2
     my = ((gy + 1) * fh - 1) / 2
     out = np.empty((x.size, c), np.float32)
-    if x.size == 0:
-        return out
     for k0 in range(0, c, 4):  # cv2.remap takes up to 4 channels at a time
         chunk = np.ascontiguousarray(feats[k0:k0 + 4].transpose(1, 2, 0))
-        out[:, k0:k0 + 4] = sample_at(chunk, mx, my, cv2.INTER_CUBIC).reshape(x.size, -1)
+        out[:, k0:k0 + 4] = sample_at(chunk, mx, my, cv2.INTER_CUBIC)
     return out
