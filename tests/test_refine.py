@@ -187,7 +187,8 @@ def test_edge_extractors_find_a_square_on_any_exposure(method):
 def test_refinement_is_deterministic_for_a_seed(self_scene):
     s, renderer, photo = self_scene
     start = s.pose.perturbed(np.r_[0.05, 0.0, -0.05, np.radians(0.3), 0.0, 0.0])
-    a, b = (refine(renderer, s.camera, photo, start, RefineOptions(seed=0)) for _ in range(2))
+    # the two photometric runs in two threads and one after the other: the same pose, bit for bit
+    a, b = (refine(renderer, s.camera, photo, start, RefineOptions(seed=0, parallel_runs=p)) for p in (True, False))
     assert np.array_equal(a.pose.T_cam_from_world, b.pose.T_cam_from_world)
     c = refine(renderer, s.camera, photo, start, RefineOptions(seed=1))  # other sample subsets, same answer
     assert c.pose.rotation_error_deg(a.pose) < 0.05 and c.pose.centre_error_m(a.pose) < 0.02

@@ -104,6 +104,27 @@ def test_render_is_deterministic_and_render_many_matches(rng):
     assert not np.array_equal(many[0].gray, many[2].gray)
 
 
+@pytest.mark.parametrize("device", warp_devices())
+def test_renders_in_several_threads_match_one_at_a_time(device, rng):
+    """Threads rendering at once (own device images, shared cloud) give the sequential renders, also with
+    two value appearances of one cloud in flight."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    cam = small_camera()
+    base = plane_cloud(rng, 10.0, 8.0, 0.3)
+    cloud = PointCloud.from_world(base.xyz_world, rgb=base.rgb, intensity=rng.uniform(0, 1000, len(base)))
+    jobs = [(Pose.from_heading(np.asarray(ORIGIN), yaw, 0.0), RenderOptions(appearance=app))
+            for yaw in (-4.0, 0.0, 4.0) for app in ("rgb", "intensity", "headlight")]
+    alone = [Renderer(cloud, device=device).render(cam, pose, opts) for pose, opts in jobs]
+    renderer = Renderer(cloud, device=device)
+    with ThreadPoolExecutor(max_workers=4) as pool:
+        together = list(pool.map(lambda job: renderer.render(cam, *job), jobs * 3))
+    for i, view in enumerate(together):
+        assert np.array_equal(view.gray, alone[i % len(jobs)].gray), i
+        assert np.array_equal(view.xyz_world, alone[i % len(jobs)].xyz_world, equal_nan=True), i
+    assert not np.array_equal(alone[0].gray, alone[1].gray)  # rgb and intensity differ
+
+
 def test_reduced_scale_and_options(rng):
     cam = small_camera()
     renderer = Renderer(plane_cloud(rng, 10.0, 8.0, 0.3), device="cpu")

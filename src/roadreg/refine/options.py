@@ -41,6 +41,10 @@ class RefineOptions:
     # 0.5 m the heavy blur brought straight-road 1 from 2.4 to 0.02 deg and intersection 2 from 0.23 to 0.01 deg,
     # but drove campus 1 from 0.21 to 1.9 deg (tree shadows); () runs photometric_levels alone
     photometric_wide_start: tuple[tuple[float, float], ...] = ((0.25, 4.0),)
+    # the two runs in two threads (the same poses): None runs them so on Warp's CPU device only. The refinement
+    # took 9-24 % less time on the 2-core CPU; on an H200 the whole registration 0.93-1.10x (the host work
+    # holds the GIL), so CUDA runs them one after the other (benchmarks/RESULTS.md, bench_register_time.py)
+    parallel_runs: bool | None = None
     photometric_rounds: int = 10
     # SciPy ftol = xtol of each solve: SciPy's 1e-8 mostly ran to 20 evaluations; 1e-6 took 45-57 % fewer and
     # ended as close or closer on three scenes from 1 deg / 0.5 m (the lines are re-fixed after each solve)

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import logging
 import time
+from concurrent.futures import ThreadPoolExecutor
 
 import cv2
 import numpy as np
@@ -126,7 +127,7 @@ def refine_photometric(renderer: Renderer, camera: Camera, photo_gray: np.ndarra
 
     With options.photometric_wide_start, a second run starts with those heavily blurred levels (a wider
     basin, but one that shadows and foliage can bias); the run whose view resembles the photo more (local
-    NCC at the working size) is kept."""
+    NCC at the working size) is kept; the two may run in two threads (options.parallel_runs)."""
     opts = options or RefineOptions()
     t0 = time.perf_counter()
     cam_full, photo_full = working_view(camera, photo_gray, opts.work_side)
@@ -134,13 +135,19 @@ def refine_photometric(renderer: Renderer, camera: Camera, photo_gray: np.ndarra
     schedules = [opts.photometric_levels]
     if opts.photometric_wide_start:
         schedules.append(opts.photometric_wide_start + opts.photometric_levels)
-    runs, reasons = [], []
-    for levels in schedules:
+
+    def run(levels):
         out = _align(renderer, cam_full, photo_full, T0, levels, opts)
-        if isinstance(out, str):
-            reasons.append(out)
-        else:
-            runs.append((_similarity(renderer, cam_full, photo_full, out[0], opts),) + out)
+        return out if isinstance(out, str) else (_similarity(renderer, cam_full, photo_full, out[0], opts),) + out
+
+    parallel = renderer.device == "cpu" if opts.parallel_runs is None else opts.parallel_runs
+    if parallel and len(schedules) > 1:
+        with ThreadPoolExecutor(max_workers=len(schedules)) as pool:
+            outs = list(pool.map(run, schedules))
+    else:
+        outs = [run(levels) for levels in schedules]
+    runs = [out for out in outs if not isinstance(out, str)]
+    reasons = [out for out in outs if isinstance(out, str)]
     if not runs:
         return Refinement(False, reasons[0], None, timings_s={"refine": time.perf_counter() - t0})
     similarity, T, res, values, level = max(runs, key=lambda run: run[0])

@@ -3,10 +3,13 @@
 `Renderer(cloud)` uploads the cloud once; `render(camera, pose)` runs the Warp
 kernels of roadreg.kernels (z-buffer, window minimum, neighbor shading) and
 returns host maps; `render_many` re-renders many poses without re-uploading.
+One renderer may be used from several threads at once (each thread renders into its
+own device images).
 """
 from __future__ import annotations
 
 import logging
+import threading
 from dataclasses import dataclass
 from typing import Iterable, Iterator
 
@@ -153,13 +156,17 @@ class Renderer:
         self.device = resolve_device(device)
         self.cloud = cloud
         self.options = options
-        # (x, y, z, value) per point in Morton order (kernels.zbuffer); w holds the values of
-        # `self._appearance`, refilled when it changes. self.order[i]: the cloud index of stored point i.
+        # (x, y, z, value) per point in Morton order (kernels.zbuffer), one array per value appearance ("rgb",
+        # "intensity"; "none" while no values were asked for); shaded appearances ignore w and take any.
+        # self.order[i]: the cloud index of stored point i.
         xyzw = np.concatenate([cloud.xyz_local, np.zeros((len(cloud), 1), np.float32)], axis=1)
-        self.points, self.order = self._spatially_ordered(self.wp.array(xyzw, dtype=self.wp.vec4, device=self.device))
-        self._appearance = "none"
+        points, self.order = self._spatially_ordered(self.wp.array(xyzw, dtype=self.wp.vec4, device=self.device))
+        self._points = {"none": points}
         self._rays: dict[tuple, tuple] = {}
-        self._buffers: dict[tuple[int, int], _Buffers] = {}
+        # Renders may run in several threads at once (the refinement's two runs): each thread has its own
+        # device images; the shared caches are filled under the lock.
+        self._lock = threading.Lock()
+        self._local = threading.local()
         # Shared-memory tiles pay off on CUDA; Warp's CPU backend runs one thread per block.
         self.use_tiled = self.device.startswith("cuda")
 
@@ -179,26 +186,39 @@ class Renderer:
         return ordered, order
 
     # ------------------------------------------------------------------ cache
-    def _use_values(self, appearance: str) -> None:
-        """Make the points' w component hold the per-point values of `appearance`."""
-        if appearance != self._appearance:
-            values = self.wp.array(point_values(self.cloud, appearance), dtype=float, device=self.device)
-            self.wp.launch(kernel=set_point_values, dim=len(self.cloud), inputs=[values, self.order], outputs=[self.points],
-                           device=self.device)
-            self._appearance = appearance
+    def _points_for(self, appearance: str):
+        """The points with their w holding the per-point values of `appearance` (any array when it has none)."""
+        with self._lock:
+            if appearance not in ("rgb", "intensity"):
+                return next(iter(self._points.values()))
+            if appearance not in self._points:
+                values = self.wp.array(point_values(self.cloud, appearance), dtype=float, device=self.device)
+                # the first value appearance fills the uploaded array in place; a second one gets a copy
+                if "none" in self._points:
+                    points = self._points.pop("none")
+                else:
+                    points = self.wp.clone(next(iter(self._points.values())))
+                self.wp.launch(kernel=set_point_values, dim=len(self.cloud), inputs=[values, self.order],
+                               outputs=[points], device=self.device)
+                self._points[appearance] = points
+            return self._points[appearance]
 
     def _camera_arrays(self, camera: Camera, near: float):
         key = (camera.size, camera.K.tobytes(), camera.dist.tobytes(), camera.model, near)
-        if key not in self._rays:
-            params = camera_params(camera, near)
-            rays = self.wp.array(camera.ray_map(), dtype=self.wp.vec3, device=self.device)
-            self._rays[key] = (to_warp_struct(params), rays)
-        return self._rays[key]
+        with self._lock:
+            if key not in self._rays:
+                params = camera_params(camera, near)
+                rays = self.wp.array(camera.ray_map(), dtype=self.wp.vec3, device=self.device)
+                self._rays[key] = (to_warp_struct(params), rays)
+            return self._rays[key]
 
     def _buffers_for(self, camera: Camera) -> _Buffers:
-        if camera.size not in self._buffers:
-            self._buffers[camera.size] = _Buffers(self.wp, camera.width, camera.height, self.device)
-        return self._buffers[camera.size]
+        buffers = getattr(self._local, "buffers", None)
+        if buffers is None:
+            buffers = self._local.buffers = {}
+        if camera.size not in buffers:
+            buffers[camera.size] = _Buffers(self.wp, camera.width, camera.height, self.device)
+        return buffers[camera.size]
 
     # ---------------------------------------------------------------- kernels
     def _local_pose(self, pose: Pose) -> tuple:
@@ -234,13 +254,13 @@ class Renderer:
             appearance = "depth"  # direct projection has no surface normals to shade
         params, rays = self._camera_arrays(cam, opts.near)
         buf = self._buffers_for(cam)
-        self._use_values(appearance if appearance in ("rgb", "intensity") else "none")
+        points = self._points_for(appearance)
         R, t = self._local_pose(pose)
         shape = (cam.height, cam.width)
         buf.keys.fill_(wp.uint64(0xFFFFFFFFFFFFFFFF))
-        wp.launch(kernel=zbuffer_points, dim=len(self.cloud), inputs=[self.points, R, t, params, float(opts.far)],
+        wp.launch(kernel=zbuffer_points, dim=len(self.cloud), inputs=[points, R, t, params, float(opts.far)],
                   outputs=[buf.keys], device=self.device)
-        wp.launch(kernel=resolve_zbuffer, dim=shape, inputs=[buf.keys, self.points, self.order, R, t],
+        wp.launch(kernel=resolve_zbuffer, dim=shape, inputs=[buf.keys, points, self.order, R, t],
                   outputs=[buf.pixel_points, buf.pixel_index], device=self.device)
         sp = ShadeParams()
         sp.R, sp.t, sp.xi, sp.xi_rel, sp.depth_ref = R, t, float(opts.xi), float(opts.xi_rel), float(opts.depth_ref)

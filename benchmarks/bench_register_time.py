@@ -1,0 +1,71 @@
+"""Whole-registration time, the photometric refinement's two runs one after the other vs in two threads.
+
+    python benchmarks/bench_register_time.py --device cuda --reps 2
+    python benchmarks/bench_register_time.py --device cpu --presets campus --reps 2
+
+Seed 1 of each preset at 1280x1024 against 3 M points (the issue's size), from the
+scene's rough position. Both variants run in the same process, alternating, after one
+warm-up registration (kernel loads, the matcher's session); the poses must agree, since
+the threads change nothing but the order of work. Prints each run and a table of medians.
+"""
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+from dataclasses import replace
+
+import numpy as np
+
+from roadreg.device import resolve_device
+from roadreg.io.images import to_gray_float
+from roadreg.pipeline import RegisterOptions, register
+from roadreg.render import Renderer
+from roadreg.synth import SynthOptions, generate_scene
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--device", default="auto")
+    ap.add_argument("--presets", default="intersection,straight-road,plaza,campus")
+    ap.add_argument("--reps", type=int, default=2, help="runs of each variant per scene")
+    ap.add_argument("--points", type=int, default=3_000_000)
+    ap.add_argument("--size", default="1280x1024")
+    args = ap.parse_args()
+    device = resolve_device(args.device)
+    width, height = (int(v) for v in args.size.split("x"))
+    base = RegisterOptions()
+    variants = {name: replace(base, refine=replace(base.refine, parallel_runs=par))
+                for name, par in (("one after the other", False), ("two threads", True))}
+    rows, warm = [], False
+    for preset in args.presets.split(","):
+        s = generate_scene(preset, 1, SynthOptions(width=width, height=height, points=args.points, device=device))
+        renderer = Renderer(s.cloud, device=device)
+        photo = to_gray_float(s.image_bgr)
+        if not warm:
+            register(renderer, s.camera, photo, s.rough_position_world, base)
+            warm = True
+        times: dict[str, list[float]] = {name: [] for name in variants}
+        poses = {}
+        for _ in range(args.reps):
+            for name, opts in variants.items():
+                t0 = time.perf_counter()
+                reg = register(renderer, s.camera, photo, s.rough_position_world, opts)
+                times[name].append(time.perf_counter() - t0)
+                poses[name] = reg.pose.T_cam_from_world if reg.success else None
+                err = (f"{reg.pose.rotation_error_deg(s.pose):.4f} deg {reg.pose.centre_error_m(s.pose):.4f} m"
+                       if reg.success else reg.reason)
+                print(f"{preset} 1, {name}: {times[name][-1]:.2f} s, {err}, "
+                      + ", ".join(f"{k} {v:.2f} s" for k, v in reg.timings_s.items()), flush=True)
+        a, b = poses.values()
+        same = (a is None and b is None) or (a is not None and b is not None and np.allclose(a, b, atol=1e-9))
+        seq, par = (statistics.median(times[name]) for name in variants)
+        rows.append(f"| {preset} 1 | {seq:.2f} | {par:.2f} | {seq / par:.2f}x | {'yes' if same else 'NO'} |")
+    print(f"\n{device}, medians of {args.reps} runs each, {args.size} / {args.points:,} points")
+    print("| scene | one after the other s | two threads s | ratio | same pose |")
+    print("|---|---|---|---|---|")
+    print("\n".join(rows))
+
+
+if __name__ == "__main__":
+    main()
