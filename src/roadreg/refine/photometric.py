@@ -136,16 +136,16 @@ def refine_photometric(renderer: Renderer, camera: Camera, photo_gray: np.ndarra
     if opts.photometric_wide_start:
         schedules.append(opts.photometric_wide_start + opts.photometric_levels)
 
-    def run(levels):
+    def aligned_and_scored(levels):
         out = _align(renderer, cam_full, photo_full, T0, levels, opts)
         return out if isinstance(out, str) else (_similarity(renderer, cam_full, photo_full, out[0], opts),) + out
 
     parallel = renderer.device == "cpu" if opts.parallel_runs is None else opts.parallel_runs
     if parallel and len(schedules) > 1:
         with ThreadPoolExecutor(max_workers=len(schedules)) as pool:
-            outs = list(pool.map(run, schedules))
+            outs = list(pool.map(aligned_and_scored, schedules))
     else:
-        outs = [run(levels) for levels in schedules]
+        outs = [aligned_and_scored(levels) for levels in schedules]
     runs = [out for out in outs if not isinstance(out, str)]
     reasons = [out for out in outs if isinstance(out, str)]
     if not runs:

@@ -186,6 +186,12 @@ class Renderer:
         return ordered, order
 
     # ------------------------------------------------------------------ cache
+    @property
+    def points(self):
+        """The stored points, (N,) Warp vec4 in Morton order: x, y, z in the cloud's local frame, w the values of
+        a value appearance (zeros before one was rendered); point i is cloud point self.order[i]."""
+        return self._points_for("none")
+
     def _points_for(self, appearance: str):
         """The points with their w holding the per-point values of `appearance` (any array when it has none)."""
         with self._lock:
