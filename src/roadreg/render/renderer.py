@@ -199,7 +199,8 @@ class Renderer:
                 return next(iter(self._points.values()))
             if appearance not in self._points:
                 values = self.wp.array(point_values(self.cloud, appearance), dtype=float, device=self.device)
-                # the first value appearance fills the uploaded array in place; a second one gets a copy
+                # the first value appearance fills the uploaded array in place (a shaded render reading it
+                # meanwhile ignores w); a second one gets a copy, leaving the first one's values alone
                 if "none" in self._points:
                     points = self._points.pop("none")
                 else:
