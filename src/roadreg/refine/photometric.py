@@ -142,8 +142,10 @@ def refine_photometric(renderer: Renderer, camera: Camera, photo_gray: np.ndarra
 
     parallel = renderer.device == "cpu" if opts.parallel_runs is None else opts.parallel_runs
     if parallel and len(schedules) > 1:
-        with ThreadPoolExecutor(max_workers=len(schedules)) as pool:
-            outs = list(pool.map(aligned_and_scored, schedules))
+        # the wide run in one worker, the first here: this thread's render images are reused across calls
+        with ThreadPoolExecutor(max_workers=1) as pool:
+            wide = pool.submit(aligned_and_scored, schedules[1])
+            outs = [aligned_and_scored(schedules[0]), wide.result()]
     else:
         outs = [aligned_and_scored(levels) for levels in schedules]
     runs = [out for out in outs if not isinstance(out, str)]
