@@ -1,7 +1,9 @@
-"""Whole-registration time, the photometric refinement's two runs one after the other vs in two threads.
+"""Whole-registration time of two ways to do the same work, in one process: the initial guess's views one
+at a time vs in threads (--compare views), or the photometric refinement's two runs one after the other vs
+in two threads (--compare refine).
 
-    python benchmarks/bench_register_time.py --device cuda --reps 2
-    python benchmarks/bench_register_time.py --device cpu --presets campus --reps 2
+    python benchmarks/bench_register_time.py --device cuda --reps 3
+    python benchmarks/bench_register_time.py --device cpu --presets campus --reps 2 --compare refine
 
 Seed 1 of each preset at 1280x1024 against 3 M points (the issue's size), from the
 scene's rough position. Both variants run in the same process, alternating, after one
@@ -31,40 +33,51 @@ def main() -> None:
     ap.add_argument("--reps", type=int, default=2, help="runs of each variant per scene")
     ap.add_argument("--points", type=int, default=3_000_000)
     ap.add_argument("--size", default="1280x1024")
+    ap.add_argument("--compare", choices=("views", "refine"), default="views")
     args = ap.parse_args()
     device = resolve_device(args.device)
     width, height = (int(v) for v in args.size.split("x"))
-    base = RegisterOptions()
-    variants = {name: replace(base, refine=replace(base.refine, parallel_runs=par))
-                for name, par in (("one after the other", False), ("two threads", True))}
+    variants = _variants(args.compare)
     rows, warm = [], False
     for preset in args.presets.split(","):
         s = generate_scene(preset, 1, SynthOptions(width=width, height=height, points=args.points, device=device))
         renderer = Renderer(s.cloud, device=device)
         photo = to_gray_float(s.image_bgr)
         if not warm:
-            register(renderer, s.camera, photo, s.rough_position_world, base)
+            register(renderer, s.camera, photo, s.rough_position_world, RegisterOptions())
             warm = True
         times: dict[str, list[float]] = {name: [] for name in variants}
-        poses = {}
+        poses, errors = {}, {}
         for _ in range(args.reps):
             for name, opts in variants.items():
                 t0 = time.perf_counter()
                 reg = register(renderer, s.camera, photo, s.rough_position_world, opts)
                 times[name].append(time.perf_counter() - t0)
                 poses[name] = reg.pose.T_cam_from_world if reg.success else None
-                err = (f"{reg.pose.rotation_error_deg(s.pose):.4f} deg {reg.pose.centre_error_m(s.pose):.4f} m"
-                       if reg.success else reg.reason)
-                print(f"{preset} 1, {name}: {times[name][-1]:.2f} s, {err}, "
+                err = (f"{reg.pose.rotation_error_deg(s.pose):.3f} deg / {reg.pose.centre_error_m(s.pose):.3f} m"
+                       if reg.success else "failed")
+                errors[name] = err
+                print(f"{preset} 1, {name}: {times[name][-1]:.2f} s, {err if reg.success else reg.reason}, "
                       + ", ".join(f"{k} {v:.2f} s" for k, v in reg.timings_s.items()), flush=True)
         a, b = poses.values()
         same = (a is None and b is None) or (a is not None and b is not None and np.allclose(a, b, atol=1e-9))
         seq, par = (statistics.median(times[name]) for name in variants)
-        rows.append(f"| {preset} 1 | {seq:.2f} | {par:.2f} | {seq / par:.2f}x | {'yes' if same else 'NO'} |")
+        rows.append(f"| {preset} 1 | {seq:.2f} | {par:.2f} | {seq / par:.2f}x | {'yes' if same else 'NO'} | "
+                    f"{errors[next(iter(variants))]} |")
+    first, second = variants
     print(f"\n{device}, medians of {args.reps} runs each, {args.size} / {args.points:,} points")
-    print("| scene | one after the other s | two threads s | ratio | same pose |")
-    print("|---|---|---|---|---|")
+    print(f"| scene | {first} s | {second} s | ratio | same pose | error |")
+    print("|---|---|---|---|---|---|")
     print("\n".join(rows))
+
+
+def _variants(compare: str) -> dict[str, RegisterOptions]:
+    base = RegisterOptions()
+    if compare == "views":
+        return {name: replace(base, initial=replace(base.initial, threads=threads))
+                for name, threads in (("views one at a time", 1), ("views in threads", None))}
+    return {name: replace(base, refine=replace(base.refine, parallel_runs=par))
+            for name, par in (("one after the other", False), ("two threads", True))}
 
 
 if __name__ == "__main__":

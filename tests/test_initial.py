@@ -80,6 +80,35 @@ def test_early_stop_skips_views_without_changing_the_answer(scene_guess):
     assert fast.pose.rotation_error_deg(full.pose) < 0.5 and fast.pose.centre_error_m(full.pose) < 0.2
 
 
+def test_views_in_threads_give_the_answer_of_one_at_a_time(scene_guess):
+    # every view's render, network and PnP are deterministic, so only the order of work changes
+    _, one = scene_guess("straight-road", 1, InitialGuessOptions(threads=1))
+    _, four = scene_guess("straight-road", 1, InitialGuessOptions(threads=4))
+    assert one.success and four.success
+    np.testing.assert_array_equal(one.pose.T_cam_from_world, four.pose.T_cam_from_world)
+    assert (one.inliers, one.similarity, one.strategy) == (four.inliers, four.similarity, four.strategy)
+    assert one.tried <= four.tried <= one.tried + 3  # at most the views running beside the accepted one
+
+
+def test_an_error_in_one_view_stops_the_sweep_without_waiting_for_the_rest(monkeypatch):
+    s = generate_scene("intersection", 1, SynthOptions(width=320, height=180, points=50_000))
+    renderer = Renderer(s.cloud, device="cpu")
+    calls = []
+    real_render = renderer.render
+
+    def failing_render(camera, pose, options=None):
+        calls.append(pose)
+        if len(calls) == 2:
+            raise RuntimeError("render failed")
+        return real_render(camera, pose, options)
+
+    monkeypatch.setattr(renderer, "render", failing_render)
+    with pytest.raises(RuntimeError, match="render failed"):
+        initial_guess(renderer, s.camera, to_gray_float(s.image_bgr), s.rough_position_world,
+                      InitialGuessOptions(threads=2, early_stop_inliers=0))
+    assert len(calls) <= 4  # the failing view, the one beside it and at most two started meanwhile; not all 16
+
+
 def test_low_texture_fails_with_a_reason(scene_guess):
     _, g = scene_guess("low-texture", 1)
     assert not g.success and g.pose is None
@@ -91,6 +120,8 @@ def test_options_are_checked():
         InitialGuessOptions(up="y")
     with pytest.raises(InputError, match="min_inliers"):
         InitialGuessOptions(min_inliers=3)
+    with pytest.raises(InputError, match="threads"):
+        InitialGuessOptions(threads=0)
 
 
 def test_verification_thresholds_name_what_failed():

@@ -38,7 +38,12 @@ class InitialGuessOptions:
     finer_yaws: bool = True
     score_search: bool = True  # if that fails too: score many low-resolution renders instead
     up: str = "z"  # z (world +z) or detect (ground plane fit around the rough position)
-    seed: int = 0  # of the ground-plane RANSAC and of OpenCV's random state for robust PnP
+    # views rendered, matched and solved at once, and candidates re-rendered at once (None: the CPU's cores, 8 at
+    # most); the answer is the same for any count, since every view's work is deterministic
+    threads: int | None = None
+    # of the ground-plane RANSAC; OpenCV's USAC seeds every PnP from its own parameters (randomGeneratorState 0),
+    # so a view gives the same pose in any thread
+    seed: int = 0
     render: RenderOptions = field(default_factory=RenderOptions)  # how views are rendered
 
     def __post_init__(self) -> None:
@@ -50,5 +55,7 @@ class InitialGuessOptions:
             raise InputError(f"work_side must be in [64, 4096] px, got {self.work_side}")
         if self.early_stop_inliers < 0:
             raise InputError(f"early_stop_inliers must be >= 0, got {self.early_stop_inliers}")
+        if self.threads is not None and self.threads < 1:
+            raise InputError(f"threads must be >= 1 or None, got {self.threads}")
         if self.min_inliers < 6:
             raise InputError(f"min_inliers must be >= 6 (PnP needs them), got {self.min_inliers}")

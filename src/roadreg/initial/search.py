@@ -2,7 +2,10 @@
 from __future__ import annotations
 
 import logging
+import os
+import threading
 import time
+from concurrent.futures import Executor, ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import cv2
@@ -46,9 +49,11 @@ class InitialGuess:
 
 
 class _Context:
-    """What every hypothesis needs: the working camera and photo, matcher, photo features, renderer."""
+    """What every hypothesis needs: the working camera and photo, matcher, photo features, renderer, and the
+    threads that evaluate hypotheses (rendering, the matcher's network, OpenCV's PnP release the GIL)."""
 
-    def __init__(self, renderer: Renderer, camera: Camera, photo_gray: np.ndarray, opts: InitialGuessOptions):
+    def __init__(self, renderer: Renderer, camera: Camera, photo_gray: np.ndarray, opts: InitialGuessOptions,
+                 pool: Executor):
         scale = min(1.0, opts.work_side / max(camera.width, camera.height))
         self.camera = camera.scaled(scale) if scale < 1.0 else camera
         self.photo = cv2.resize(photo_gray.astype(np.float32), self.camera.size, interpolation=cv2.INTER_AREA) \
@@ -58,12 +63,15 @@ class _Context:
         self.matcher = make_matcher(opts.matcher)
         self.photo_features = self.matcher.features(self.photo)
         self.shaded = resolve_appearance(renderer.cloud, opts.render.appearance) not in ("rgb", "intensity")
+        self.pool = pool
         self.tried = 0
+        self._lock = threading.Lock()
 
     def _match_view(self, pose: Pose):
         """Render at `pose`, match to the photo, solve PnP: (PnP result, the view)."""
         view = self.renderer.render(self.camera, pose, self.opts.render)
-        self.tried += 1
+        with self._lock:
+            self.tried += 1
         feats = self.matcher.features(fill_holes(view.gray, view.valid), view.valid)
         matches = self.matcher.match(self.photo_features, feats)
         uv, xyz = correspondences(self.photo_features, feats, matches, view)
@@ -72,6 +80,21 @@ class _Context:
     def evaluate(self, pose: Pose, source: str) -> Candidate:
         """A hypothesis at `pose`, not yet scored by similarity."""
         return Candidate(self._match_view(pose)[0], 0.0, source)
+
+    def evaluate_all(self, hypotheses: list[tuple[Pose, str]], stop=None) -> list[Candidate]:
+        """The hypotheses evaluated in the pool, in order; with `stop`, up to the first candidate it accepts
+        (the same list as evaluating one at a time and stopping there; views already running finish)."""
+        futures = [self.pool.submit(self.evaluate, pose, name) for pose, name in hypotheses]
+        out = []
+        try:
+            for future in futures:
+                out.append(future.result())
+                if stop is not None and stop(out[-1]):
+                    break
+        finally:  # also on an error: views not yet started are dropped, not waited for
+            for future in futures:
+                future.cancel()
+        return out
 
     def similarity(self, view) -> float:
         return local_ncc(view.gray, self.photo, view.valid)
@@ -170,25 +193,23 @@ def initial_guess(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, po
     opts = options or InitialGuessOptions()
     t0 = time.perf_counter()
     position = np.asarray(position_world, np.float64)
-    cv2.setRNGSeed(opts.seed)
     up = np.array([0.0, 0.0, 1.0]) if opts.up == "z" else detect_up(renderer.cloud, position, seed=opts.seed)
-    ctx = _Context(renderer, camera, photo_gray, opts)
-    yaws = np.arange(opts.yaws) * 360.0 / opts.yaws
-    strategy = "yaw-sweep"
-    firsts = []
-    for pose, name in _hypotheses(position, up, yaws, opts.pitches_deg):
-        firsts.append(ctx.evaluate(pose, name))
-        if _clearly_right(firsts[-1], position, up, opts):
-            break
-    result = _choose(ctx, firsts, position, up)
-    if not result[0] and opts.finer_yaws:
-        strategy = "yaw-sweep+finer"
-        firsts += [ctx.evaluate(pose, name) for pose, name in _finer(firsts, yaws, position, up, opts)]
+    threads = opts.threads or min(8, os.cpu_count() or 1)
+    with ThreadPoolExecutor(max_workers=threads, thread_name_prefix="roadreg-view") as pool:
+        ctx = _Context(renderer, camera, photo_gray, opts, pool)
+        yaws = np.arange(opts.yaws) * 360.0 / opts.yaws
+        strategy = "yaw-sweep"
+        firsts = ctx.evaluate_all(_hypotheses(position, up, yaws, opts.pitches_deg),
+                                  stop=lambda c: _clearly_right(c, position, up, opts))
         result = _choose(ctx, firsts, position, up)
-    if not result[0] and opts.score_search:
-        strategy = "score-search"
-        seeds = [ctx.evaluate(p, name) for p, name in _score_search(ctx, position, up)]
-        result = _choose(ctx, firsts + seeds, position, up)
+        if not result[0] and opts.finer_yaws:
+            strategy = "yaw-sweep+finer"
+            firsts += ctx.evaluate_all(_finer(firsts, yaws, position, up, opts))
+            result = _choose(ctx, firsts, position, up)
+        if not result[0] and opts.score_search:
+            strategy = "score-search"
+            seeds = ctx.evaluate_all(_score_search(ctx, position, up))
+            result = _choose(ctx, firsts + seeds, position, up)
     ok, reason, best = result
     timings = {"initial_guess": time.perf_counter() - t0}
     common = {"up_world": tuple(float(v) for v in up), "strategy": strategy, "timings_s": timings, "tried": ctx.tried}
@@ -209,11 +230,8 @@ def _choose(ctx: _Context, cands: list[Candidate], position: np.ndarray, up: np.
     if not plausible:
         return False, "no rendered view matched the photo well enough for a pose: " + (reasons[0] if reasons else "no matches"), None
     plausible.sort(key=lambda c: c.pnp.inliers, reverse=True)
-    polished = []
-    for c in plausible[: opts.candidates]:
-        p = ctx.polish(c)
-        if _plausible(p.pnp, position, up, opts) is None:
-            polished.append(p)
+    polished = [p for p in ctx.pool.map(ctx.polish, plausible[: opts.candidates])
+                if _plausible(p.pnp, position, up, opts) is None]
     if not polished:
         return False, "re-rendering at the best estimates did not keep a plausible pose", None
     polished.sort(key=lambda c: (_verdict(c, opts, ctx.shaded) is None, c.pnp.inliers * max(c.similarity, 0.0)), reverse=True)
