@@ -220,3 +220,37 @@ def test_geometry_only_clouds_keep_the_verified_initial_pose(scene, monkeypatch)
     assert np.allclose(out.pose.T_cam_from_world, start.T_cam_from_world) and "skipped" in out.note
     forced = register(renderer, camera, photo, truth.centre_world, RegisterOptions(refine_shaded=True))
     assert forced.success and forced.refinement is not None and "skipped" not in (forced.note or "")
+
+
+def test_the_refined_pose_is_kept_on_the_checks_own_score(scene, monkeypatch):
+    """For a camera without distortion registration reuses the photometric refinement's similarity of its pose
+    instead of rendering it again: that score must be exactly what the check computes."""
+    from roadreg.io.images import read_image, to_gray_float
+    from roadreg.pipeline import RegisterOptions, register
+    from roadreg.pipeline.register import _SimilarityCheck
+
+    raw_camera = read_camera(scene / "camera.json")
+    raw_photo = to_gray_float(read_image(scene / "image.png"))
+    photo, camera = raw_camera.undistort_image(raw_photo)
+    assert raw_camera.is_distorted and not camera.is_distorted
+    truth = read_pose(scene / "gt.json")
+    renderer = Renderer(read_cloud(scene / "cloud.laz"), device="cpu")
+    opts = RegisterOptions()
+    start = truth.perturbed(np.r_[0.05, 0.0, 0.0, np.radians(0.3), 0.0, 0.0])
+    checked = []
+    real_call = _SimilarityCheck.__call__
+
+    def counting_call(self, pose, render_options):
+        checked.append(pose)
+        return real_call(self, pose, render_options)
+
+    monkeypatch.setattr(_SimilarityCheck, "__call__", counting_call)
+    out = register(renderer, camera, photo, None, opts, init_pose=start)
+    assert out.success and out.stage == "refine" and out.pose.rotation_error_deg(truth) < 0.1
+    assert len(checked) == 1  # the start only: the refined pose's score came with the refinement
+    check = _SimilarityCheck(renderer, camera, photo, opts.refine.work_side)
+    assert out.similarity == out.refinement.similarity == check(out.pose, opts.initial.render)
+    assert out.similarity > check(start, opts.initial.render)
+    checked.clear()
+    distorted = register(renderer, raw_camera, raw_photo, None, opts, init_pose=start)
+    assert distorted.success and len(checked) == 2  # the raw photo is not the refinement's view: checked afresh

@@ -116,7 +116,12 @@ def register(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, positio
         if not refinement.success:
             note = f"refinement failed ({refinement.reason}); the verified initial pose is reported"
         else:
-            refined_similarity = check(refinement.pose, opts.initial.render)
+            # the photometric refinement scored its pose on this very view when the camera has no distortion (it
+            # works on the undistorted photo); on the undistorted view instead of the raw one, the check kept the
+            # initial pose of one straight-road run that the raw check refines (benchmarks/RESULTS.md, stop 8)
+            same_view = (refinement.similarity is not None and not camera.is_distorted
+                         and opts.refine.render == opts.initial.render)
+            refined_similarity = refinement.similarity if same_view else check(refinement.pose, opts.initial.render)
             if refined_similarity >= similarity:
                 pose, stage, similarity = refinement.pose, "refine", refined_similarity
             else:

@@ -167,4 +167,4 @@ def refine_photometric(renderer: Renderer, camera: Camera, photo_gray: np.ndarra
     log.info("photometric refine: %d samples, %.0f%% inliers, RMS %.2f px, 1-sigma %.3f deg %.3f m, NCC %.3f, %.1f s",
              int(res.active.sum()), 100 * inl.mean(), rms, sigma_r, sigma_t, similarity, timings["refine"])
     return Refinement(True, None, Pose(T), rms, float(inl.mean()), int(res.active.sum()), sigma_r, sigma_t,
-                      level.camera.width / camera.width, timings)
+                      level.camera.width / camera.width, timings, similarity)

@@ -18,3 +18,6 @@ class Refinement:
     sigma_trans_m: float = float("inf")  # 1-sigma camera-centre uncertainty (largest axis)
     work_scale: float = 1.0  # working image size / camera size
     timings_s: dict = field(default_factory=dict)
+    # local NCC of the view rendered at the pose with the undistorted working photo (photometric only); for a
+    # camera without distortion it is registration's check of that pose (same view, same render options)
+    similarity: float | None = None
