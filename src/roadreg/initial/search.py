@@ -5,6 +5,7 @@ import logging
 import os
 import threading
 import time
+from collections.abc import Callable
 from concurrent.futures import Executor, ThreadPoolExecutor
 from dataclasses import dataclass, field
 
@@ -81,7 +82,8 @@ class _Context:
         """A hypothesis at `pose`, not yet scored by similarity."""
         return Candidate(self._match_view(pose)[0], 0.0, source)
 
-    def evaluate_all(self, hypotheses: list[tuple[Pose, str]], stop=None) -> list[Candidate]:
+    def evaluate_all(self, hypotheses: list[tuple[Pose, str]],
+                     stop: Callable[[Candidate], bool] | None = None) -> list[Candidate]:
         """The hypotheses evaluated in the pool, in order; with `stop`, up to the first candidate it accepts
         (the same list as evaluating one at a time and stopping there; views already running finish)."""
         futures = [self.pool.submit(self.evaluate, pose, name) for pose, name in hypotheses]
