@@ -1,14 +1,16 @@
 """Whole-registration time of two ways to do the same work, in one process: the initial guess's views one
-at a time vs in threads (--compare views), or the photometric refinement's two runs one after the other vs
-in two threads (--compare refine).
+at a time vs in threads (--compare views), the photometric refinement's two runs one after the other vs
+in two threads (--compare refine), or the refinement on the BLAS library's own threads vs one (--compare blas).
 
     python benchmarks/bench_register_time.py --device cuda --reps 3
     python benchmarks/bench_register_time.py --device cpu --presets campus --reps 2 --compare refine
+    python benchmarks/bench_register_time.py --device cuda --reps 3 --compare blas
 
 Seed 1 of each preset at 1280x1024 against 3 M points (the issue's size), from the
 scene's rough position. Both variants run in the same process, alternating, after one
 warm-up registration (kernel loads, the matcher's session); the poses must agree, since
-the threads change nothing but the order of work. Prints each run and a table of medians.
+the threads change nothing but the order of work (BLAS threads: within 1e-9, their sums may be
+ordered differently). Prints each run and a table of medians.
 """
 from __future__ import annotations
 
@@ -33,7 +35,7 @@ def main() -> None:
     ap.add_argument("--reps", type=int, default=2, help="runs of each variant per scene")
     ap.add_argument("--points", type=int, default=3_000_000)
     ap.add_argument("--size", default="1280x1024")
-    ap.add_argument("--compare", choices=("views", "refine"), default="views")
+    ap.add_argument("--compare", choices=("views", "refine", "blas"), default="views")
     args = ap.parse_args()
     device = resolve_device(args.device)
     width, height = (int(v) for v in args.size.split("x"))
@@ -76,6 +78,9 @@ def _variants(compare: str) -> dict[str, RegisterOptions]:
     if compare == "views":
         return {name: replace(base, initial=replace(base.initial, threads=threads))
                 for name, threads in (("views one at a time", 1), ("views in threads", None))}
+    if compare == "blas":
+        return {name: replace(base, refine=replace(base.refine, blas_threads=n))
+                for name, n in (("BLAS's own threads", None), ("one BLAS thread", 1))}
     return {name: replace(base, refine=replace(base.refine, parallel_runs=par))
             for name, par in (("one after the other", False), ("two threads", True))}
 

@@ -168,6 +168,8 @@ def test_refine_options_are_checked():
         RefineOptions(photometric_wide_start=((0.25, -1.0),))
     with pytest.raises(InputError, match="photometric_samples"):
         RefineOptions(photometric_samples=10)
+    with pytest.raises(InputError, match="blas_threads"):
+        RefineOptions(blas_threads=0)
 
 
 @pytest.mark.parametrize("method", ["canny", "lsd"])
@@ -192,3 +194,28 @@ def test_refinement_is_deterministic_for_a_seed(self_scene):
     assert np.array_equal(a.pose.T_cam_from_world, b.pose.T_cam_from_world)
     c = refine(renderer, s.camera, photo, start, RefineOptions(seed=1))  # other sample subsets, same answer
     assert c.pose.rotation_error_deg(a.pose) < 0.05 and c.pose.centre_error_m(a.pose) < 0.02
+
+
+@pytest.mark.parametrize("blas_threads, inside", [(1, 1), (None, 2)])
+def test_the_solves_run_on_the_options_blas_threads(self_scene, monkeypatch, blas_threads, inside):
+    from threadpoolctl import threadpool_info, threadpool_limits
+
+    import roadreg.refine.photometric as photometric
+
+    s, renderer, photo = self_scene
+    seen = []
+    real_solve = photometric.solve_step
+
+    def recording_solve(*args, **kwargs):
+        seen.extend(lib["num_threads"] for lib in threadpool_info() if lib["user_api"] == "blas")
+        return real_solve(*args, **kwargs)
+
+    monkeypatch.setattr(photometric, "solve_step", recording_solve)
+    opts = RefineOptions(photometric_levels=((0.5, 1.5),), photometric_wide_start=(), photometric_rounds=2,
+                         blas_threads=blas_threads)
+    with threadpool_limits(limits=2, user_api="blas"):
+        out = refine(renderer, s.camera, photo, s.pose, opts)
+        after = [lib["num_threads"] for lib in threadpool_info() if lib["user_api"] == "blas"]
+    assert out.success, out.reason
+    assert seen and set(seen) == {inside}
+    assert set(after) == {2}  # the caller's setting is back once the refinement returns

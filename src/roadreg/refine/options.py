@@ -45,6 +45,11 @@ class RefineOptions:
     # took 9-24 % less time on the 2-core CPU; on an H200 the whole registration 0.93-1.10x (the host work
     # holds the GIL), so CUDA runs them one after the other (benchmarks/RESULTS.md, bench_register_time.py)
     parallel_runs: bool | None = None
+    # BLAS threads during the refinement (None: the BLAS library's own count). SciPy's SVDs of 30,000 x 6
+    # Jacobians are slower on many threads than on one: on an H100 host's 16 cores the photometric refinement
+    # took 3.2 s on one thread against 5.1 s (benchmarks/RESULTS.md). The limit holds for the whole process
+    # while a refinement runs
+    blas_threads: int | None = 1
     photometric_rounds: int = 10
     # SciPy ftol = xtol of each solve: SciPy's 1e-8 mostly ran to 20 evaluations; 1e-6 took 45-57 % fewer and
     # ended as close or closer on three scenes from 1 deg / 0.5 m (the lines are re-fixed after each solve)
@@ -62,6 +67,8 @@ class RefineOptions:
                              ("photometric_wide_start", self.photometric_wide_start)):
             if any(not (0 < sc <= 1 and b >= 0) for sc, b in levels):
                 raise InputError(f"{name} must be (scale in (0, 1], blur >= 0) pairs, got {levels}")
+        if self.blas_threads is not None and self.blas_threads < 1:
+            raise InputError(f"blas_threads must be >= 1 or None, got {self.blas_threads}")
         if not self.photometric_tol > 0:
             raise InputError(f"photometric_tol must be > 0, got {self.photometric_tol}")
         if self.photometric_samples < self.min_samples:

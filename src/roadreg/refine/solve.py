@@ -7,6 +7,7 @@ import time
 
 import cv2
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from roadreg.camera import Camera
 from roadreg.edges import EdgeField, edge_mask, sample_edges, view_edge_mask
@@ -95,8 +96,10 @@ def refine_edges(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, ini
 def refine(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, initial: Pose,
            options: RefineOptions | None = None) -> Refinement:
     """Refine `initial` (T_cam_from_world) against the photo (H, W) float gray in [0, 1] with the method of
-    options.method: "photometric" (roadreg.refine.photometric) or "edges" (line features, this module)."""
+    options.method: "photometric" (roadreg.refine.photometric) or "edges" (line features, this module), with the
+    BLAS library on options.blas_threads threads meanwhile."""
     opts = options or RefineOptions()
-    if opts.method == "photometric":
-        return refine_photometric(renderer, camera, photo_gray, initial, opts)
-    return refine_edges(renderer, camera, photo_gray, initial, opts)
+    with threadpool_limits(limits=opts.blas_threads, user_api="blas"):
+        if opts.method == "photometric":
+            return refine_photometric(renderer, camera, photo_gray, initial, opts)
+        return refine_edges(renderer, camera, photo_gray, initial, opts)
