@@ -219,3 +219,44 @@ def test_the_solves_run_on_the_options_blas_threads(self_scene, monkeypatch, bla
     assert out.success, out.reason
     assert seen and set(seen) == {inside}
     assert set(after) == {2}  # the caller's setting is back once the refinement returns
+
+
+def test_refinements_at_once_in_two_threads_leave_the_blas_setting_as_it_was():
+    import threading
+
+    from threadpoolctl import threadpool_info
+
+    from roadreg.refine.blas import blas_threads
+
+    def counts():
+        return {lib["num_threads"] for lib in threadpool_info() if lib["user_api"] == "blas"}
+
+    before = counts()
+    if max(before, default=1) < 2:
+        pytest.skip("the BLAS libraries run one thread here: a limit of one cannot be told apart")
+    a_inside, b_inside, a_left, b_left = (threading.Event() for _ in range(4))
+    seen = {}
+
+    def first():
+        with blas_threads(1):
+            a_inside.set()
+            b_inside.wait(10)
+            seen["first, inside"] = counts()
+        a_left.set()
+
+    def second():
+        a_inside.wait(10)
+        with blas_threads(1):
+            seen["second, inside while the first runs"] = counts()
+            b_inside.set()
+            a_left.wait(10)
+        b_left.set()
+
+    threads = [threading.Thread(target=first), threading.Thread(target=second)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(20)
+    assert b_left.is_set()
+    assert seen == {"first, inside": {1}, "second, inside while the first runs": {1}}
+    assert counts() == before  # nothing left limited once both are done

@@ -48,7 +48,7 @@ class RefineOptions:
     # BLAS threads during the refinement (None: the BLAS library's own count). SciPy's SVDs of 30,000 x 6
     # Jacobians are slower on many threads than on one: on an H100 host's 16 cores the photometric refinement
     # took 3.2 s on one thread against 5.1 s (benchmarks/RESULTS.md). The limit holds for the whole process
-    # while a refinement runs
+    # while a refinement runs; one started while another runs finds it set (roadreg.refine.blas)
     blas_threads: int | None = 1
     photometric_rounds: int = 10
     # SciPy ftol = xtol of each solve: SciPy's 1e-8 mostly ran to 20 evaluations; 1e-6 took 45-57 % fewer and

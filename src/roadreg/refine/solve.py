@@ -7,11 +7,11 @@ import time
 
 import cv2
 import numpy as np
-from threadpoolctl import threadpool_limits
 
 from roadreg.camera import Camera
 from roadreg.edges import EdgeField, edge_mask, sample_edges, view_edge_mask
 from roadreg.pose import Pose
+from roadreg.refine.blas import blas_threads
 from roadreg.refine.geometry import sigmas, solve_step, working_view
 from roadreg.refine.options import RefineOptions
 from roadreg.refine.photometric import refine_photometric
@@ -99,7 +99,7 @@ def refine(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, initial: 
     options.method: "photometric" (roadreg.refine.photometric) or "edges" (line features, this module), with the
     BLAS library on options.blas_threads threads meanwhile."""
     opts = options or RefineOptions()
-    with threadpool_limits(limits=opts.blas_threads, user_api="blas"):
+    with blas_threads(opts.blas_threads):
         if opts.method == "photometric":
             return refine_photometric(renderer, camera, photo_gray, initial, opts)
         return refine_edges(renderer, camera, photo_gray, initial, opts)
