@@ -214,6 +214,8 @@ def test_the_solves_run_on_the_options_blas_threads(self_scene, monkeypatch, bla
     opts = RefineOptions(photometric_levels=((0.5, 1.5),), photometric_wide_start=(), photometric_rounds=2,
                          blas_threads=blas_threads)
     with threadpool_limits(limits=2, user_api="blas"):
+        if {lib["num_threads"] for lib in threadpool_info() if lib["user_api"] == "blas"} != {2}:
+            pytest.skip("the BLAS libraries cannot run two threads here")
         out = refine(renderer, s.camera, photo, s.pose, opts)
         after = [lib["num_threads"] for lib in threadpool_info() if lib["user_api"] == "blas"]
     assert out.success, out.reason
