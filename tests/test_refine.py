@@ -196,9 +196,16 @@ def test_refinement_is_deterministic_for_a_seed(self_scene):
     assert c.pose.rotation_error_deg(a.pose) < 0.05 and c.pose.centre_error_m(a.pose) < 0.02
 
 
+def _blas_thread_counts() -> set[int]:
+    """The thread counts of the BLAS libraries loaded in this process (NumPy's and SciPy's OpenBLAS)."""
+    from threadpoolctl import threadpool_info
+
+    return {lib["num_threads"] for lib in threadpool_info() if lib["user_api"] == "blas"}
+
+
 @pytest.mark.parametrize("blas_threads, inside", [(1, 1), (None, 2)])
 def test_the_solves_run_on_the_options_blas_threads(self_scene, monkeypatch, blas_threads, inside):
-    from threadpoolctl import threadpool_info, threadpool_limits
+    from threadpoolctl import threadpool_limits
 
     import roadreg.refine.photometric as photometric
 
@@ -207,33 +214,28 @@ def test_the_solves_run_on_the_options_blas_threads(self_scene, monkeypatch, bla
     real_solve = photometric.solve_step
 
     def recording_solve(*args, **kwargs):
-        seen.extend(lib["num_threads"] for lib in threadpool_info() if lib["user_api"] == "blas")
+        seen.extend(_blas_thread_counts())
         return real_solve(*args, **kwargs)
 
     monkeypatch.setattr(photometric, "solve_step", recording_solve)
     opts = RefineOptions(photometric_levels=((0.5, 1.5),), photometric_wide_start=(), photometric_rounds=2,
                          blas_threads=blas_threads)
     with threadpool_limits(limits=2, user_api="blas"):
-        if {lib["num_threads"] for lib in threadpool_info() if lib["user_api"] == "blas"} != {2}:
+        if _blas_thread_counts() != {2}:
             pytest.skip("the BLAS libraries cannot run two threads here")
         out = refine(renderer, s.camera, photo, s.pose, opts)
-        after = [lib["num_threads"] for lib in threadpool_info() if lib["user_api"] == "blas"]
+        after = _blas_thread_counts()
     assert out.success, out.reason
     assert seen and set(seen) == {inside}
-    assert set(after) == {2}  # the caller's setting is back once the refinement returns
+    assert after == {2}  # the caller's setting is back once the refinement returns
 
 
 def test_refinements_at_once_in_two_threads_leave_the_blas_setting_as_it_was():
     import threading
 
-    from threadpoolctl import threadpool_info
-
     from roadreg.refine.blas import blas_threads
 
-    def counts():
-        return {lib["num_threads"] for lib in threadpool_info() if lib["user_api"] == "blas"}
-
-    before = counts()
+    before = _blas_thread_counts()
     if max(before, default=1) < 2:
         pytest.skip("the BLAS libraries run one thread here: a limit of one cannot be told apart")
     a_inside, b_inside, a_left, b_left = (threading.Event() for _ in range(4))
@@ -243,13 +245,13 @@ def test_refinements_at_once_in_two_threads_leave_the_blas_setting_as_it_was():
         with blas_threads(1):
             a_inside.set()
             b_inside.wait(10)
-            seen["first, inside"] = counts()
+            seen["first, inside"] = _blas_thread_counts()
         a_left.set()
 
     def second():
         a_inside.wait(10)
         with blas_threads(1):
-            seen["second, inside while the first runs"] = counts()
+            seen["second, inside while the first runs"] = _blas_thread_counts()
             b_inside.set()
             a_left.wait(10)
         b_left.set()
@@ -261,4 +263,4 @@ def test_refinements_at_once_in_two_threads_leave_the_blas_setting_as_it_was():
         t.join(20)
     assert b_left.is_set()
     assert seen == {"first, inside": {1}, "second, inside while the first runs": {1}}
-    assert counts() == before  # nothing left limited once both are done
+    assert _blas_thread_counts() == before  # nothing left limited once both are done
