@@ -106,7 +106,9 @@ def test_an_error_in_one_view_stops_the_sweep_without_waiting_for_the_rest(monke
     with pytest.raises(RuntimeError, match="render failed"):
         initial_guess(renderer, s.camera, to_gray_float(s.image_bgr), s.rough_position_world,
                       InitialGuessOptions(threads=2, early_stop_inliers=0))
-    assert len(calls) <= 4  # the failing view, the one beside it and at most two started meanwhile; not all 16
+    # the failing view, the other worker's and at most one that worker started after finishing its first
+    # before the failure; the failure cancels every later view at once, not when its turn in the order comes
+    assert len(calls) <= 3
 
 
 def test_low_texture_fails_with_a_reason(scene_guess):

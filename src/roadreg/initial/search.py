@@ -6,7 +6,7 @@ import os
 import threading
 import time
 from collections.abc import Callable
-from concurrent.futures import Executor, ThreadPoolExecutor
+from concurrent.futures import Executor, Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import cv2
@@ -85,8 +85,11 @@ class _Context:
     def evaluate_all(self, hypotheses: list[tuple[Pose, str]],
                      stop: Callable[[Candidate], bool] | None = None) -> list[Candidate]:
         """The hypotheses evaluated in the pool, in order; with `stop`, up to the first candidate it accepts
-        (the same list as evaluating one at a time and stopping there; views already running finish)."""
+        (the same list as evaluating one at a time and stopping there; views already running finish). A view
+        that raises cancels the views after it at once, not when its turn in the order comes."""
         futures = [self.pool.submit(self.evaluate, pose, name) for pose, name in hypotheses]
+        for i, future in enumerate(futures):
+            future.add_done_callback(lambda done, later=futures[i + 1:]: _cancel_if_failed(done, later))
         out = []
         try:
             for future in futures:
@@ -111,6 +114,12 @@ class _Context:
             cand = Candidate(pnp, 0.0, f"{cand.source}/round{k + 1}")
         view = self.renderer.render(self.camera, cand.pnp.pose, self.opts.render)
         return Candidate(cand.pnp, self.similarity(view), cand.source)
+
+
+def _cancel_if_failed(done: Future, later: list[Future]) -> None:
+    if not done.cancelled() and done.exception() is not None:
+        for future in later:
+            future.cancel()
 
 
 def _plausible(pnp: PnPResult, position: np.ndarray, up: np.ndarray, opts: InitialGuessOptions) -> str | None:
