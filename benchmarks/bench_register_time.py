@@ -1,16 +1,20 @@
 """Whole-registration time of two ways to do the same work, in one process: the initial guess's views one
 at a time vs in threads (--compare views), the photometric refinement's two runs one after the other vs
-in two threads (--compare refine), or the refinement on the BLAS library's own threads vs one (--compare blas).
+in two threads (--compare refine), the refinement on the BLAS library's own threads vs one (--compare blas),
+or the photometric schedule of stop 9 (10 solves a level, the finest lifted once) vs the current one (4 solves
+a coarse level, the finest lifted twice; --compare schedule: other poses, both errors).
 
     python benchmarks/bench_register_time.py --device cuda --reps 3
     python benchmarks/bench_register_time.py --device cpu --presets campus --reps 2 --compare refine
     python benchmarks/bench_register_time.py --device cuda --reps 3 --compare blas
+    python benchmarks/bench_register_time.py --device cuda --reps 3 --compare schedule
 
 Seed 1 of each preset at 1280x1024 against 3 M points (the issue's size), from the
 scene's rough position. Both variants run in the same process, alternating, after one
 warm-up registration (kernel loads, the matcher's session); the poses must agree, since
 the threads change nothing but the order of work (BLAS threads: within 1e-9, their sums may be
-ordered differently). Prints each run and a table of medians.
+ordered differently); the schedules change the work, so there the error column shows both. Prints each
+run and a table of medians.
 """
 from __future__ import annotations
 
@@ -35,7 +39,7 @@ def main() -> None:
     ap.add_argument("--reps", type=int, default=2, help="runs of each variant per scene")
     ap.add_argument("--points", type=int, default=3_000_000)
     ap.add_argument("--size", default="1280x1024")
-    ap.add_argument("--compare", choices=("views", "refine", "blas"), default="views")
+    ap.add_argument("--compare", choices=("views", "refine", "blas", "schedule"), default="views")
     args = ap.parse_args()
     device = resolve_device(args.device)
     width, height = (int(v) for v in args.size.split("x"))
@@ -64,8 +68,8 @@ def main() -> None:
         a, b = poses.values()
         same = (a is None and b is None) or (a is not None and b is not None and np.allclose(a, b, atol=1e-9))
         seq, par = (statistics.median(times[name]) for name in variants)
-        rows.append(f"| {preset} 1 | {seq:.2f} | {par:.2f} | {seq / par:.2f}x | {'yes' if same else 'NO'} | "
-                    f"{errors[next(iter(variants))]} |")
+        error = errors[next(iter(variants))] if same else " vs ".join(errors.values())
+        rows.append(f"| {preset} 1 | {seq:.2f} | {par:.2f} | {seq / par:.2f}x | {'yes' if same else 'NO'} | {error} |")
     first, second = variants
     print(f"\n{device}, medians of {args.reps} runs each, {args.size} / {args.points:,} points")
     print(f"| scene | {first} s | {second} s | ratio | same pose | error |")
@@ -81,6 +85,10 @@ def _variants(compare: str) -> dict[str, RegisterOptions]:
     if compare == "blas":
         return {name: replace(base, refine=replace(base.refine, blas_threads=n))
                 for name, n in (("BLAS's own threads", None), ("one BLAS thread", 1))}
+    if compare == "schedule":
+        return {"stop 9 schedule": replace(base, refine=replace(base.refine, photometric_coarse_rounds=10,
+                                                                 photometric_final_lifts=1)),
+                "current schedule": base}
     return {name: replace(base, refine=replace(base.refine, parallel_runs=par))
             for name, par in (("one after the other", False), ("two threads", True))}
 

@@ -133,6 +133,35 @@ def test_edge_refinement_renders_once_per_scale(self_scene, monkeypatch):
     assert out.pose.rotation_error_deg(s.pose) < 0.1
 
 
+def test_photometric_refinement_lifts_the_finest_level_again_partway(self_scene, monkeypatch):
+    """photometric_final_lifts renders the finest level that many times, its rounds split between them; the
+    levels before it take photometric_coarse_rounds each."""
+    import roadreg.refine.photometric as photometric
+
+    s, renderer, photo = self_scene
+    sizes, solves = [], []
+    real_render, real_solve = renderer.render, photometric.solve_step
+
+    def counting_render(camera, pose, options=None):
+        sizes.append(camera.size)
+        return real_render(camera, pose, options)
+
+    def counting_solve(res, *args, **kwargs):
+        solves.append(res.camera.size)
+        return real_solve(res, *args, **kwargs)
+
+    monkeypatch.setattr(renderer, "render", counting_render)
+    monkeypatch.setattr(photometric, "solve_step", counting_solve)
+    opts = RefineOptions(photometric_levels=((0.5, 1.5), (1.0, 1.0)), photometric_wide_start=(), photometric_rounds=4,
+                         photometric_coarse_rounds=3, photometric_final_lifts=2, converged_deg=0.0, converged_m=0.0)
+    out = refine(renderer, s.camera, photo, s.pose.perturbed(np.r_[0.05, 0.0, 0.0, 0.0, np.radians(0.3), 0.0]), opts)
+    assert out.success, out.reason
+    # one lift at half scale, two at full scale, then the final full-size render of the NCC score
+    assert sizes == [(480, 270), (960, 540), (960, 540), (960, 540)]
+    assert solves == [(480, 270)] * 3 + [(960, 540)] * 4  # no convergence stop: every round, 2 per full-scale lift
+    assert out.pose.rotation_error_deg(s.pose) < 0.1
+
+
 def test_photometric_refinement_on_a_synthetic_photo():
     """The real task: a photo under another sun, with moved cars and lens distortion, from the issue's
     1 deg / 0.5 m, to its 0.05 deg / 0.03 m."""
@@ -145,7 +174,7 @@ def test_photometric_refinement_on_a_synthetic_photo():
     assert start.rotation_error_deg(s.pose) > 0.99 and start.centre_error_m(s.pose) > 0.49
     out = refine(renderer, s.camera, to_gray_float(s.image_bgr), start)
     assert out.success, out.reason
-    # measured 0.005 deg / 0.001 m (benchmarks/RESULTS.md); 0.23 deg without the heavily blurred second run
+    # measured 0.016 deg / 0.007 m (stop 9's schedule 0.024 / 0.010); 0.23 deg without the heavily blurred second run
     assert out.pose.rotation_error_deg(s.pose) < 0.05 and out.pose.centre_error_m(s.pose) < 0.03
 
 
@@ -170,6 +199,12 @@ def test_refine_options_are_checked():
         RefineOptions(photometric_samples=10)
     with pytest.raises(InputError, match="blas_threads"):
         RefineOptions(blas_threads=0)
+    with pytest.raises(InputError, match="photometric_coarse_rounds"):
+        RefineOptions(photometric_coarse_rounds=0)
+    with pytest.raises(InputError, match="photometric_final_lifts"):
+        RefineOptions(photometric_final_lifts=0)
+    with pytest.raises(InputError, match="photometric_final_lifts"):
+        RefineOptions(photometric_rounds=2, photometric_final_lifts=3)
 
 
 @pytest.mark.parametrize("method", ["canny", "lsd"])

@@ -35,7 +35,7 @@ class RefineOptions:
     converged_m: float = 0.001
     min_samples: int = 50  # fewer associated samples than this: refinement fails
     seed: int = 0  # of the random subsets of samples (the run is deterministic for a given seed)
-    # photometric: (image scale, blur px) coarse to fine; at most photometric_rounds solves per level
+    # photometric: (image scale, blur px) coarse to fine
     photometric_levels: tuple[tuple[float, float], ...] = ((0.25, 1.5), (0.5, 1.5), (1.0, 1.0))
     # a second run starts with these levels, the one whose view resembles the photo more is kept: from 1 deg /
     # 0.5 m the heavy blur brought straight-road 1 from 2.4 to 0.02 deg and intersection 2 from 0.23 to 0.01 deg,
@@ -50,7 +50,13 @@ class RefineOptions:
     # took 3.2 s on one thread against 5.1 s (benchmarks/RESULTS.md). The limit holds for the whole process
     # while a refinement runs; one started while another runs finds it set (roadreg.refine.blas)
     blas_threads: int | None = 1
-    photometric_rounds: int = 10
+    photometric_rounds: int = 10  # solves at the finest level at most
+    photometric_coarse_rounds: int = 4  # at each level before it
+    # the finest level renders and lifts its samples this many times, photometric_rounds split between them:
+    # samples lifted at one pose hold the solve back towards it. The 3 M-point suite's mean rotation error:
+    # 0.0502 deg with (10 coarse solves, 1 lift), 0.0457 with (10, 2), 0.0473 with (4, 2); (4, 2) is also no
+    # slower on the H100 (campus 4.49 s against 4.73 s; (10, 2) 5.6 s) (benchmarks/RESULTS.md)
+    photometric_final_lifts: int = 2
     # SciPy ftol = xtol of each solve: SciPy's 1e-8 mostly ran to 20 evaluations; 1e-6 took 45-57 % fewer and
     # ended as close or closer on three scenes from 1 deg / 0.5 m (the lines are re-fixed after each solve)
     photometric_tol: float = 1e-6
@@ -69,6 +75,11 @@ class RefineOptions:
                 raise InputError(f"{name} must be (scale in (0, 1], blur >= 0) pairs, got {levels}")
         if self.blas_threads is not None and self.blas_threads < 1:
             raise InputError(f"blas_threads must be >= 1 or None, got {self.blas_threads}")
+        if self.photometric_coarse_rounds < 1:
+            raise InputError(f"photometric_coarse_rounds must be >= 1, got {self.photometric_coarse_rounds}")
+        if not 1 <= self.photometric_final_lifts <= self.photometric_rounds:
+            raise InputError(f"photometric_final_lifts must be between 1 and photometric_rounds "
+                             f"({self.photometric_rounds}), got {self.photometric_final_lifts}")
         if not self.photometric_tol > 0:
             raise InputError(f"photometric_tol must be > 0, got {self.photometric_tol}")
         if self.photometric_samples < self.min_samples:

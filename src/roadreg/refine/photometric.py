@@ -10,7 +10,8 @@ I(p) - v = g . (p - p0) + I(p0) - v with g the photo gradient there: a point-to-
 residual with normal g through q0 = p0 - g (I(p0) - v) / |g|^2, so the edge
 refinement's Warp kernel (EdgeResiduals) gives residuals and Jacobians; the lines are
 re-linearised between solves. A Cauchy loss keeps shadows and moved cars, which differ
-between survey and photo, from pulling.
+between survey and photo, from pulling. Samples lifted at one pose hold the solve back towards
+it, so the finest level renders and lifts them again partway (options.photometric_final_lifts).
 """
 from __future__ import annotations
 
@@ -56,6 +57,7 @@ class _Level:
     """The photo at one scale: its camera, normalised image and gradient."""
 
     def __init__(self, cam_full: Camera, photo_full: np.ndarray, scale: float, blur_px: float, opts: RefineOptions):
+        self.scale = scale
         self.camera = cam_full.scaled(scale) if scale < 1.0 else cam_full
         photo = cv2.resize(photo_full, self.camera.size, interpolation=cv2.INTER_AREA) if scale < 1.0 else photo_full
         self.blur_px = blur_px
@@ -93,24 +95,40 @@ def _linearise(res: EdgeResiduals, values: np.ndarray, level: _Level, T: np.ndar
     return np.where(active, np.sqrt(g2), 0.0)
 
 
+def _solve_rounds(res: EdgeResiduals, values: np.ndarray, level: _Level, T: np.ndarray, rounds: int,
+                  opts: RefineOptions):
+    """Up to `rounds` re-linearised solves of fixed samples from T: the new T, or the reason it failed (str)."""
+    for _ in range(rounds):
+        if np.count_nonzero(_linearise(res, values, level, T)) < opts.min_samples:
+            return (f"fewer than {opts.min_samples} rendered pixels land on the photo with texture at "
+                    f"scale {level.scale}: the pose is too far off")
+        T, d_rot, d_pos = solve_step(res, T, "cauchy", opts.photometric_f_scale, 20, opts.photometric_tol)
+        log.debug("photometric scale %.3f blur %.1f: %d samples, moved %.4f deg %.4f m", level.scale, level.blur_px,
+                  int(res.active.sum()), d_rot, d_pos)
+        if d_rot < opts.converged_deg and d_pos < opts.converged_m:
+            break
+    return T
+
+
 def _align(renderer: Renderer, cam_full: Camera, photo_full: np.ndarray, T: np.ndarray,
            levels: tuple[tuple[float, float], ...], opts: RefineOptions):
-    """Coarse to fine over `levels` from T: (T, samples, values, finest level), or the reason it failed (str)."""
+    """Coarse to fine over `levels` from T: (T, samples, values, finest level), or the reason it failed (str).
+
+    Levels before the finest take photometric_coarse_rounds solves; the finest is lifted
+    photometric_final_lifts times, its photometric_rounds solves split between the lifts."""
     res = values = level = None
-    for scale, blur_px in levels:
+    for i, (scale, blur_px) in enumerate(levels):
         level = _Level(cam_full, photo_full, scale, blur_px, opts)
-        res, values = _lift(renderer, level, T, opts)
-        if res is None or res.n < opts.min_samples:
-            return f"the view rendered at scale {scale} has fewer than {opts.min_samples} textured pixels"
-        for _ in range(opts.photometric_rounds):
-            if np.count_nonzero(_linearise(res, values, level, T)) < opts.min_samples:
-                return (f"fewer than {opts.min_samples} rendered pixels land on the photo with texture at "
-                        f"scale {scale}: the pose is too far off")
-            T, d_rot, d_pos = solve_step(res, T, "cauchy", opts.photometric_f_scale, 20, opts.photometric_tol)
-            log.debug("photometric scale %.3f blur %.1f: %d samples, moved %.4f deg %.4f m", scale, blur_px,
-                      int(res.active.sum()), d_rot, d_pos)
-            if d_rot < opts.converged_deg and d_pos < opts.converged_m:
-                break
+        finest = i == len(levels) - 1
+        lifts = opts.photometric_final_lifts if finest else 1
+        rounds = -(-opts.photometric_rounds // lifts) if finest else opts.photometric_coarse_rounds
+        for _ in range(lifts):
+            res, values = _lift(renderer, level, T, opts)
+            if res is None or res.n < opts.min_samples:
+                return f"the view rendered at scale {scale} has fewer than {opts.min_samples} textured pixels"
+            T = _solve_rounds(res, values, level, T, rounds, opts)
+            if isinstance(T, str):
+                return T
     return T, res, values, level
 
 
