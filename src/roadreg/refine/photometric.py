@@ -96,7 +96,7 @@ def _linearise(res: EdgeResiduals, values: np.ndarray, level: _Level, T: np.ndar
 
 
 def _solve_rounds(res: EdgeResiduals, values: np.ndarray, level: _Level, T: np.ndarray, rounds: int,
-                  opts: RefineOptions):
+                  opts: RefineOptions) -> np.ndarray | str:
     """Up to `rounds` re-linearised solves of fixed samples from T: the new T, or the reason it failed (str)."""
     for _ in range(rounds):
         if np.count_nonzero(_linearise(res, values, level, T)) < opts.min_samples:
@@ -126,9 +126,10 @@ def _align(renderer: Renderer, cam_full: Camera, photo_full: np.ndarray, T: np.n
             res, values = _lift(renderer, level, T, opts)
             if res is None or res.n < opts.min_samples:
                 return f"the view rendered at scale {scale} has fewer than {opts.min_samples} textured pixels"
-            T = _solve_rounds(res, values, level, T, rounds, opts)
-            if isinstance(T, str):
-                return T
+            solved = _solve_rounds(res, values, level, T, rounds, opts)
+            if isinstance(solved, str):
+                return solved
+            T = solved
     return T, res, values, level
 
 
