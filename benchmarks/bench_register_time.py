@@ -67,9 +67,10 @@ def main() -> None:
                       + ", ".join(f"{k} {v:.2f} s" for k, v in reg.timings_s.items()), flush=True)
         a, b = poses.values()
         same = (a is None and b is None) or (a is not None and b is not None and np.allclose(a, b, atol=1e-9))
-        seq, par = (statistics.median(times[name]) for name in variants)
+        t_first, t_second = (statistics.median(times[name]) for name in variants)
         error = errors[next(iter(variants))] if same else " vs ".join(errors.values())
-        rows.append(f"| {preset} 1 | {seq:.2f} | {par:.2f} | {seq / par:.2f}x | {'yes' if same else 'NO'} | {error} |")
+        rows.append(f"| {preset} 1 | {t_first:.2f} | {t_second:.2f} | {t_first / t_second:.2f}x | "
+                    f"{'yes' if same else 'NO'} | {error} |")
     first, second = variants
     print(f"\n{device}, medians of {args.reps} runs each, {args.size} / {args.points:,} points")
     print(f"| scene | {first} s | {second} s | ratio | same pose | error |")
