@@ -7,7 +7,8 @@
 Synthetic: per run the rotation and centre errors, the stage whose pose was kept, and
 the cones' ground-distance errors (max / median / RMSE %); rough positions: the scene's
 own, then uniform +-2 m horizontally, +-0.5 m vertically. Real: rotation and centre
-errors against the case's ground truth. A success outside 5 deg / 2 m counts as wrong.
+errors against the case's ground truth. A success outside 5 deg / 2 m counts as wrong; within
+1 deg / 0.5 m is the real-data protocol's success (../shared/realdata/README.md).
 """
 from __future__ import annotations
 
@@ -42,6 +43,10 @@ def run_one(renderer, camera, photo, position, truth: Pose, opts: RegisterOption
         if reg.initial is not None and reg.initial.pose is not None:
             row.update(initial_rot_deg=reg.initial.pose.rotation_error_deg(truth),
                        initial_centre_m=reg.initial.pose.centre_error_m(truth))
+        r = reg.refinement
+        if r is not None and r.pose is not None and reg.stage != "refine":  # refined, but not kept: how far off?
+            row.update(unkept_refined_rot_deg=r.pose.rotation_error_deg(truth),
+                       unkept_refined_centre_m=r.pose.centre_error_m(truth))
         row["_pose"] = reg.pose
     return row
 
@@ -58,18 +63,19 @@ def with_cones(renderer, scene, row: dict) -> dict:
 def summarise(label: str, rows: list[dict]) -> None:
     ok = [r for r in rows if r["success"]]
     right = [r for r in ok if r["rot_deg"] < 5 and r["centre_m"] < 2]
+    close = sum(r["rot_deg"] < 1 and r["centre_m"] < 0.5 for r in ok)  # the real-data protocol's success
     med = lambda k, rs: statistics.median(r[k] for r in rs) if rs else float("nan")  # noqa: E731
     mean = lambda k, rs: statistics.fmean(r[k] for r in rs) if rs else float("nan")  # noqa: E731
     cones = [r["cones_rmse_pct"] for r in right if r.get("cones_rmse_pct") is not None]
-    print(f"| {label} | {len(rows)} | {len(ok)} | {len(ok) - len(right)} | {mean('rot_deg', right):.3f} | "
+    print(f"| {label} | {len(rows)} | {len(ok)} | {len(ok) - len(right)} | {close} | {mean('rot_deg', right):.3f} | "
           f"{med('rot_deg', right):.3f} | {mean('centre_m', right):.3f} | {med('centre_m', right):.3f} | "
           f"{statistics.fmean(cones) if cones else float('nan'):.2f} | {med('time_s', rows):.1f} |", flush=True)
 
 
 def header() -> None:
-    print("| set | runs | success | wrong | mean rot deg | median rot deg | mean centre m | median centre m | "
-          "mean cone RMSE % | median time s |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    print("| set | runs | success | wrong | within 1 deg / 0.5 m | mean rot deg | median rot deg | mean centre m | "
+          "median centre m | mean cone RMSE % | median time s |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
 
 
 def synth(args, opts: RegisterOptions) -> dict[str, list[dict]]:

@@ -3,6 +3,7 @@
     python benchmarks/bench_refine.py --method photometric
     python benchmarks/bench_refine.py --method edges
     python benchmarks/bench_refine.py --method photometric --real hku-mlcc,pjlab-sensorscalib
+    python benchmarks/bench_refine.py --method views --real hku-mlcc
     python benchmarks/bench_refine.py --method edges --size 1280x1024 --points 3000000 --samples 5000
 
 Four scenes (intersection 2, straight-road 1, campus 1, plaza 2; 1280x720, 1 M points);
@@ -18,7 +19,7 @@ import time
 import numpy as np
 
 from roadreg.io.images import to_gray_float
-from roadreg.refine import RefineOptions, refine
+from roadreg.refine import REFINE_METHODS, RefineOptions, refine
 from roadreg.render import Renderer
 from roadreg.synth import SynthOptions, generate_scene
 
@@ -38,7 +39,7 @@ def run(renderer, camera, photo, init, truth, opts, label: str, start: str) -> t
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--method", default="photometric", choices=["photometric", "edges"])
+    ap.add_argument("--method", default="photometric", choices=REFINE_METHODS)
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--real", default="", help="comma-separated real sources instead of the synthetic scenes")
     ap.add_argument("--size", default="1280x720", help="synthetic photo size WxH")

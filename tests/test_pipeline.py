@@ -8,6 +8,7 @@ import pytest
 from click.testing import CliRunner
 
 from roadreg.cli.main import cli
+from roadreg.errors import InputError
 from roadreg.evaluate import pose_errors
 from roadreg.io import read_camera, read_cloud, read_pose
 from roadreg.locate import locate
@@ -197,15 +198,17 @@ def test_demo_registers_a_synthetic_scene_end_to_end(tmp_path):
         assert (tmp_path / "registration" / name).stat().st_size > 100
 
 
-def test_geometry_only_clouds_keep_the_verified_initial_pose(scene, monkeypatch):
-    """Without colour or intensity the views are shaded from geometry; registration reports the initial pose
-    unrefined (unless asked), since aligning shaded views with the photo moved real poses away from the truth."""
+def test_geometry_only_clouds_are_refined_by_pooled_views(scene, monkeypatch):
+    """Without colour or intensity the views are shaded from geometry: registration refines with
+    shaded_method (pooled views by default, whatever refine.method says), or with None reports the initial
+    pose unrefined."""
     import dataclasses
     import importlib
 
     from roadreg.initial import InitialGuess
     from roadreg.io.images import read_image, to_gray_float
     from roadreg.pipeline import RegisterOptions, register
+    from roadreg.refine import RefineOptions
 
     cloud = dataclasses.replace(read_cloud(scene / "cloud.laz"), rgb=None, intensity=None)
     camera = read_camera(scene / "camera.json")
@@ -213,13 +216,25 @@ def test_geometry_only_clouds_keep_the_verified_initial_pose(scene, monkeypatch)
     start = truth.perturbed(np.r_[0.05, 0.0, 0.0, np.radians(0.3), 0.0, 0.0])
     reg_module = importlib.import_module("roadreg.pipeline.register")  # the module, not the function it exports
     monkeypatch.setattr(reg_module, "initial_guess", lambda *a, **k: InitialGuess(True, None, start, inliers=80))
+    methods = []
+    real_refine = reg_module.refine
+    monkeypatch.setattr(reg_module, "refine", lambda *a: methods.append(a[-1].method) or real_refine(*a))
     renderer = Renderer(cloud, device="cpu")
     photo = to_gray_float(read_image(scene / "image.png"))
-    out = register(renderer, camera, photo, truth.centre_world)
-    assert out.success and out.stage == "initial" and out.refinement is None
-    assert np.allclose(out.pose.T_cam_from_world, start.T_cam_from_world) and "skipped" in out.note
-    forced = register(renderer, camera, photo, truth.centre_world, RegisterOptions(refine_shaded=True))
-    assert forced.success and forced.refinement is not None and "skipped" not in (forced.note or "")
+    fast = RefineOptions(views=2, work_side=640)
+    out = register(renderer, camera, photo, truth.centre_world, RegisterOptions(refine=fast))
+    assert out.success and out.refinement is not None and methods == ["views"]
+    # the synthetic photo's painted ground and the shaded views share few keypoints (20 PnP inliers): the
+    # refinement fails with its reason and the verified initial pose stays
+    assert out.stage == "initial" and "pooled views: only" in out.note
+    assert np.allclose(out.pose.T_cam_from_world, start.T_cam_from_world)
+    kept = register(renderer, camera, photo, truth.centre_world, RegisterOptions(refine=fast, shaded_method=None))
+    assert kept.success and kept.stage == "initial" and kept.refinement is None and "skipped" in kept.note
+    assert np.allclose(kept.pose.T_cam_from_world, start.T_cam_from_world) and methods == ["views"]
+    forced = register(renderer, camera, photo, truth.centre_world, RegisterOptions(shaded_method="photometric"))
+    assert forced.success and forced.refinement is not None and methods == ["views", "photometric"]
+    with pytest.raises(InputError, match="shaded_method"):
+        RegisterOptions(shaded_method="sam")
 
 
 def test_the_refined_pose_is_kept_on_the_checks_own_score(scene, monkeypatch):

@@ -2,10 +2,13 @@
 
 The refined pose replaces the initial one only when the view rendered at it resembles the
 photo at least as well (local NCC): refinement can lock onto wrong edges, and the
-similarity is the one check that needs no ground truth.
+similarity is the one check that needs no ground truth. Pooled views (the refinement of
+clouds without colour or intensity) are the exception: they verify their pose by their
+own PnP, since shaded views score as low at the truth as off it.
 """
 from __future__ import annotations
 
+import dataclasses
 import logging
 import time
 from dataclasses import dataclass, field
@@ -16,7 +19,8 @@ import numpy as np
 from roadreg.camera import Camera
 from roadreg.initial import InitialGuess, InitialGuessOptions, initial_guess
 from roadreg.pose import Pose
-from roadreg.refine import Refinement, RefineOptions, refine
+from roadreg.errors import InputError
+from roadreg.refine import REFINE_METHODS, Refinement, RefineOptions, refine
 from roadreg.render import Renderer
 from roadreg.render.values import resolve_appearance
 from roadreg.similarity import local_ncc
@@ -30,10 +34,16 @@ class RegisterOptions:
     initial: InitialGuessOptions = field(default_factory=InitialGuessOptions)
     refine: RefineOptions = field(default_factory=RefineOptions)
     do_refine: bool = True
-    # refine a found initial pose when the cloud has neither colour nor intensity too: its views are then
-    # shaded from geometry, whose intensities the photo does not share; on hku-mlcc the refinement moved all
-    # 9 such poses it was allowed to keep away from the truth (0.29 -> 0.97 deg at worst; benchmarks/RESULTS.md)
-    refine_shaded: bool = False
+    # the refinement method for a found initial pose when the cloud has neither colour nor intensity (None: keep
+    # the initial pose): its views are shaded from geometry, whose intensities the photo does not share. On
+    # hku-mlcc the photometric refinement moved all 9 such poses it was allowed to keep away from the truth
+    # (0.29 -> 0.97 deg at worst); pooled views bring them closer (benchmarks/RESULTS.md)
+    shaded_method: str | None = "views"
+
+    def __post_init__(self) -> None:
+        if self.shaded_method is not None and self.shaded_method not in REFINE_METHODS:
+            raise InputError(f"unknown shaded_method {self.shaded_method!r}; expected None or one of "
+                             f"{', '.join(REFINE_METHODS)}")
 
 
 @dataclass(frozen=True)
@@ -103,18 +113,26 @@ def register(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, positio
     similarity = check(start, opts.initial.render)
     pose, note, refinement = start, None, None
     shaded = resolve_appearance(renderer.cloud, opts.refine.render.appearance) not in ("rgb", "intensity")
-    if opts.do_refine and shaded and stage == "initial" and not opts.refine_shaded:
-        note = ("refinement skipped: the cloud has no colour or intensity, and aligning its shaded views with a "
-                "photo moves poses away from the truth; the verified initial pose is reported")
+    refine_opts = opts.refine
+    if shaded and opts.shaded_method is not None:
+        refine_opts = dataclasses.replace(opts.refine, method=opts.shaded_method)
+    if opts.do_refine and shaded and stage == "initial" and opts.shaded_method is None:
+        note = ("refinement skipped: the cloud has no colour or intensity (shaded_method None); the verified "
+                "initial pose is reported")
     elif opts.do_refine:
         t1 = time.perf_counter()
-        refinement = refine(renderer, camera, photo_gray, start, opts.refine)
+        refinement = refine(renderer, camera, photo_gray, start, refine_opts)
         timings["refine"] = time.perf_counter() - t1
         if not refinement.success and stage == "given":  # nothing was verified: no pose to claim
             return Registration(False, f"refinement from the given pose failed: {refinement.reason}", None,
                                 refinement=refinement, timings_s=timings)
         if not refinement.success:
             note = f"refinement failed ({refinement.reason}); the verified initial pose is reported"
+        elif refine_opts.method == "views":
+            # pooled views verify their pose by their own PnP (hundreds of inliers, a bounded move); the local NCC
+            # of shaded views with a photo is noise there (0.03-0.08 at the truth and off it on hku-mlcc), and it
+            # turned down poses that had come closer to the truth (benchmarks/RESULTS.md, stop 11)
+            pose, stage, similarity = refinement.pose, "refine", check(refinement.pose, opts.initial.render)
         else:
             # the photometric refinement scored its pose on this very view when the camera has no distortion (it
             # works on the undistorted photo); on the undistorted view instead of the raw one, the check kept the

@@ -1,4 +1,4 @@
-"""Refinement of a camera pose on SE(3): photometric (direct alignment) or line features."""
+"""Refinement of a camera pose on SE(3): photometric (direct alignment), line features or pooled views."""
 from roadreg.refine.options import REFINE_METHODS, RefineOptions
 from roadreg.refine.report import Refinement
 from roadreg.refine.solve import refine, refine_edges

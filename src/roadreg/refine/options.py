@@ -1,21 +1,23 @@
-"""Options of the line-feature refinement (one frozen dataclass, a comment per field)."""
+"""Options of the refinement (one frozen dataclass, a comment per field)."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
 from roadreg.edges import EDGE_METHODS
 from roadreg.errors import InputError
+from roadreg.match import MATCHERS
 from roadreg.render import RenderOptions
 
 
-REFINE_METHODS = ("photometric", "edges")
+REFINE_METHODS = ("photometric", "edges", "views")
 
 
 @dataclass(frozen=True)
 class RefineOptions:
     # photometric: the view's texture aligned with the photo (direct alignment); edges: point-to-line on photo
-    # edges. Whole registration of the five textured presets (3 M points): photometric 0.026 deg / 0.011 m on
-    # average, edges 0.055-0.059 deg / 0.025-0.028 m (benchmarks/RESULTS.md, ablations)
+    # edges; views: one PnP on the matches of views rendered around the pose (roadreg.refine.views, for clouds
+    # without colour or intensity). Whole registration of the five textured presets (3 M points): photometric
+    # 0.026 deg / 0.011 m on average, edges 0.055-0.059 deg / 0.025-0.028 m (benchmarks/RESULTS.md, ablations)
     method: str = "photometric"
     # coarse to fine: (image scale, association radius in px at that scale); each new scale re-renders and
     # re-lifts the edges (a level at the scale of the one before keeps its 3D samples and shrinks the radius);
@@ -64,6 +66,18 @@ class RefineOptions:
     gradient_quantile: float = 0.7  # the view's pixels with a normalised gradient above this quantile
     photometric_f_scale: float = 0.2  # Cauchy scale in normalised intensity (0.5 drifted 0.19-0.24 deg from truth)
     normalise_px: float = 16.0  # local normalisation window at full scale (px), plus 2 px at any scale
+    # views: the start pose and views - 1 poses jittered around it, offset and turned by normal draws per camera
+    # axis; on hku-mlcc from 1 deg / 0.2 m, mean end error 0.39-0.48 deg with (12, 0.3 m, 3 deg), 0.51-0.55 with
+    # (8, 0.15 m, 1.5 deg), 0.47 with 16 of those, 0.61 with 0.05 m / 0.5 deg, 0.49 with 0.5 m / 5 deg
+    views: int = 12
+    views_jitter_m: float = 0.3
+    views_jitter_deg: float = 3.0
+    views_matcher: str = "auto"  # photo-to-view matcher (roadreg.match)
+    views_ransac_px: float = 8.0  # PnP inlier threshold at a 1280 px working side, scaled with it
+    views_min_inliers: int = 100  # the pooled PnP needs this many inliers
+    # and must stay this close to the start pose, which the initial guess verified
+    views_max_move_deg: float = 5.0
+    views_max_move_m: float = 2.0
     render: RenderOptions = field(default_factory=RenderOptions)
 
     def __post_init__(self) -> None:
@@ -87,6 +101,14 @@ class RefineOptions:
                              f"({self.min_samples})")
         if not self.photometric_levels:
             raise InputError("photometric_levels needs at least one (scale, blur) level")
+        if self.views < 1 or self.views_jitter_m < 0 or self.views_jitter_deg < 0:
+            raise InputError(f"need views >= 1 and jitters >= 0, got {self.views} views, "
+                             f"{self.views_jitter_m} m, {self.views_jitter_deg} deg")
+        if self.views_matcher not in MATCHERS:
+            raise InputError(f"unknown matcher {self.views_matcher!r}; expected one of {', '.join(MATCHERS)}")
+        if not self.views_ransac_px > 0 or self.views_min_inliers < 6:
+            raise InputError(f"need views_ransac_px > 0 and views_min_inliers >= 6 (PnP needs them), got "
+                             f"{self.views_ransac_px}, {self.views_min_inliers}")
         if self.edges not in EDGE_METHODS:
             raise InputError(f"unknown edge extractor {self.edges!r}; expected one of {', '.join(EDGE_METHODS)}")
         if not self.levels or any(not (0 < sc <= 1 and r > 0) for sc, r in self.levels):

@@ -17,6 +17,7 @@ from roadreg.refine.options import RefineOptions
 from roadreg.refine.photometric import refine_photometric
 from roadreg.refine.report import Refinement
 from roadreg.refine.residuals import EdgeResiduals
+from roadreg.refine.views import refine_views
 from roadreg.render import Renderer
 
 log = logging.getLogger(__name__)
@@ -96,10 +97,12 @@ def refine_edges(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, ini
 def refine(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, initial: Pose,
            options: RefineOptions | None = None) -> Refinement:
     """Refine `initial` (T_cam_from_world) against the photo (H, W) float gray in [0, 1] with the method of
-    options.method: "photometric" (roadreg.refine.photometric) or "edges" (line features, this module), with the
-    BLAS library on options.blas_threads threads meanwhile."""
+    options.method: "photometric" (roadreg.refine.photometric), "edges" (line features, this module) or "views"
+    (pooled views, roadreg.refine.views), with the BLAS library on options.blas_threads threads meanwhile."""
     opts = options or RefineOptions()
     with blas_threads(opts.blas_threads):
         if opts.method == "photometric":
             return refine_photometric(renderer, camera, photo_gray, initial, opts)
+        if opts.method == "views":
+            return refine_views(renderer, camera, photo_gray, initial, opts)
         return refine_edges(renderer, camera, photo_gray, initial, opts)

@@ -1,0 +1,103 @@
+"""Refinement by pooled views: the 2D-3D matches of several views rendered around the pose, one robust PnP.
+
+For a cloud without colour or intensity the views are shaded from geometry, which shares no
+intensities with the photo, so the photometric alignment has nothing to align. Matches still
+work across that gap, but one view's PnP pose scatters by about a degree (cross-modal keypoints
+a few pixels off, some 50 inliers). Views rendered at poses jittered around the estimate show
+the same structure with other keypoints; pooled, their hundreds of inliers average the scatter
+down: on hku-mlcc from 1 deg / 0.2 m off, one view's PnP ends 1.34 deg off on average (640 px), 12
+pooled views at 1280 px 0.39 deg; whole registration's median went from 1.13 to 0.41 deg
+(benchmarks/RESULTS.md, stop 11).
+"""
+from __future__ import annotations
+
+import logging
+import os
+import time
+from concurrent.futures import ThreadPoolExecutor
+
+import cv2
+import numpy as np
+
+from roadreg.camera import Camera
+from roadreg.initial.pnp import correspondences, solve_pnp
+from roadreg.match import make_matcher
+from roadreg.pose import Pose, hat
+from roadreg.refine.geometry import moved, sigmas
+from roadreg.refine.options import RefineOptions
+from roadreg.refine.report import Refinement
+from roadreg.render import Renderer
+from roadreg.render.fill import fill_holes
+
+log = logging.getLogger(__name__)
+
+
+def jittered_poses(initial: Pose, count: int, sigma_m: float, sigma_deg: float, seed: int) -> list[Pose]:
+    """`initial` and count - 1 poses around it, each perturbed (camera frame) by N(0, sigma) per axis."""
+    rng = np.random.default_rng(seed)
+    out = [initial]
+    for _ in range(count - 1):
+        xi = np.r_[rng.normal(size=3) * sigma_m, rng.normal(size=3) * np.radians(sigma_deg)]
+        out.append(initial.perturbed(xi))
+    return out
+
+
+def reprojection_jacobian(T_cam_from_world: np.ndarray, xyz_world: np.ndarray, camera: Camera) -> np.ndarray:
+    """(2N, 6) Jacobian of the pinhole pixels of world points (N, 3) under T <- exp(rho, phi) T."""
+    xc = xyz_world @ T_cam_from_world[:3, :3].T + T_cam_from_world[:3, 3]
+    x, y, z = xc[:, 0], xc[:, 1], xc[:, 2]
+    d_uv = np.zeros((xc.shape[0], 2, 3))
+    d_uv[:, 0, 0] = camera.fx / z
+    d_uv[:, 0, 2] = -camera.fx * x / z**2
+    d_uv[:, 1, 1] = camera.fy / z
+    d_uv[:, 1, 2] = -camera.fy * y / z**2
+    d_xc = np.concatenate([np.broadcast_to(np.eye(3), (xc.shape[0], 3, 3)), -np.stack([hat(p) for p in xc])], 2)
+    return (d_uv @ d_xc).reshape(-1, 6)
+
+
+def refine_views(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, initial: Pose,
+                 options: RefineOptions | None = None) -> Refinement:
+    """Refine `initial` (T_cam_from_world) by one robust PnP on the matches of options.views views rendered
+    at and around it, against the photo (H, W) float gray in [0, 1] seen by `camera` (distortion included)."""
+    opts = options or RefineOptions()
+    t0 = time.perf_counter()
+    scale = min(1.0, opts.work_side / max(camera.size))
+    cam = camera.scaled(scale) if scale < 1.0 else camera
+    photo = cv2.resize(np.asarray(photo_gray, np.float32), cam.size, interpolation=cv2.INTER_AREA) \
+        if scale < 1.0 else np.asarray(photo_gray, np.float32)
+    matcher = make_matcher(opts.views_matcher)
+    photo_features = matcher.features(photo)
+
+    def pairs(pose: Pose) -> tuple[np.ndarray, np.ndarray]:
+        view = renderer.render(cam, pose, opts.render)
+        feats = matcher.features(fill_holes(view.gray, view.valid), view.valid)
+        return correspondences(photo_features, feats, matcher.match(photo_features, feats), view)
+
+    poses = jittered_poses(initial, opts.views, opts.views_jitter_m, opts.views_jitter_deg, opts.seed)
+    with ThreadPoolExecutor(max_workers=min(len(poses), os.cpu_count() or 1, 8)) as pool:
+        found = list(pool.map(pairs, poses))  # rendering, the matcher's network and OpenCV release the GIL
+    uv = np.concatenate([f[0] for f in found])
+    xyz = np.concatenate([f[1] for f in found])
+    threshold = opts.views_ransac_px * max(cam.size) / 1280.0
+    pnp = solve_pnp(uv, xyz, cam, renderer.cloud.origin, threshold)
+    timings = {"refine": time.perf_counter() - t0}
+    if not pnp.success:
+        return Refinement(False, f"pooled views: {pnp.reason}", None, timings_s=timings)
+    if pnp.inliers < opts.views_min_inliers:
+        return Refinement(False, f"pooled views: only {pnp.inliers} PnP inliers of {uv.shape[0]} matches "
+                          f"(need {opts.views_min_inliers})", None, samples=pnp.inliers, timings_s=timings)
+    d_rot, d_pos = moved(pnp.pose.T_cam_from_world, initial.T_cam_from_world)
+    if d_rot > opts.views_max_move_deg or d_pos > opts.views_max_move_m:
+        return Refinement(False, f"pooled views: the PnP pose is {d_rot:.1f} deg / {d_pos:.2f} m from the start "
+                          f"(allowed {opts.views_max_move_deg} deg / {opts.views_max_move_m} m)", None,
+                          samples=pnp.inliers, timings_s=timings)
+    T = pnp.pose.T_cam_from_world
+    proj, _ = cam.project(xyz @ T[:3, :3].T + T[:3, 3])
+    err = np.linalg.norm(proj - uv, axis=1)
+    inl = err < threshold
+    sigma2 = float(np.sum(err[inl] ** 2) / max(2 * int(inl.sum()) - 6, 1))
+    sigma_r, sigma_t = sigmas(sigma2, reprojection_jacobian(T, xyz[inl], cam))
+    log.info("pooled views: %d views, %d of %d matches inliers, RMS %.2f px, moved %.3f deg %.3f m, %.1f s",
+             len(poses), pnp.inliers, uv.shape[0], pnp.rmse_px, d_rot, d_pos, timings["refine"])
+    return Refinement(True, None, pnp.pose, pnp.rmse_px, pnp.inliers / max(uv.shape[0], 1), pnp.inliers,
+                      sigma_r, sigma_t, cam.width / camera.width, timings)

@@ -1,0 +1,112 @@
+"""Refinement by pooled views: the jittered poses, the reprojection Jacobian, convergence on a geometry-only
+cloud, and failure with a reason."""
+import dataclasses
+
+import numpy as np
+import pytest
+
+from roadreg.errors import InputError
+from roadreg.pose import Pose, se3_exp
+from roadreg.refine import RefineOptions, refine
+from roadreg.refine.views import jittered_poses, reprojection_jacobian
+from roadreg.render import Renderer
+from roadreg.render.fill import fill_holes
+from roadreg.synth import SynthOptions, generate_scene
+
+
+def test_jittered_poses_spread_around_the_start_as_asked():
+    start = Pose.from_heading(np.array([10.0, -4.0, 6.0]), 30.0, 12.0, 0.0)
+    poses = jittered_poses(start, 400, 0.15, 1.5, seed=3)
+    assert len(poses) == 400 and poses[0] is start
+    offsets = np.array([p.centre_world - start.centre_world for p in poses[1:]])
+    angles = np.array([p.rotation_error_deg(start) for p in poses[1:]])
+    # normal per axis: the centre moves by N(0, 0.15 m) per axis, the rotation angle has RMS sqrt(3) x 1.5 deg
+    assert np.allclose(offsets.std(axis=0), 0.15, rtol=0.15) and np.allclose(offsets.mean(axis=0), 0.0, atol=0.03)
+    assert np.sqrt(np.mean(angles**2)) == pytest.approx(np.sqrt(3) * 1.5, rel=0.1)
+    again = jittered_poses(start, 400, 0.15, 1.5, seed=3)
+    assert all(np.array_equal(a.T_cam_from_world, b.T_cam_from_world) for a, b in zip(poses, again))
+    other = jittered_poses(start, 2, 0.15, 1.5, seed=4)
+    assert not np.allclose(other[1].T_cam_from_world, poses[1].T_cam_from_world)
+
+
+def test_reprojection_jacobian_matches_finite_differences(rng):
+    from roadreg.camera import Camera
+
+    camera = Camera(1280, 720, np.array([[900.0, 0, 640], [0, 905.0, 360], [0, 0, 1]]), np.zeros(0))
+    T = Pose.from_heading(np.array([1.0, 2.0, 5.0]), 40.0, 15.0, 0.0).T_cam_from_world
+    xyz = (np.linalg.inv(T) @ np.c_[rng.uniform([-8, -4, 5], [8, 4, 40], (50, 3)), np.ones(50)].T).T[:, :3]
+
+    def pixels(delta):
+        Td = se3_exp(delta) @ T
+        return camera.project(xyz @ Td[:3, :3].T + Td[:3, 3])[0].ravel()
+
+    J = reprojection_jacobian(T, xyz, camera)
+    h = 1e-6
+    numeric = np.stack([(pixels(h * e) - pixels(-h * e)) / (2 * h) for e in np.eye(6)], 1)
+    assert J.shape == (100, 6)
+    assert np.allclose(J, numeric, rtol=1e-5, atol=1e-3)
+
+
+@pytest.fixture(scope="module")
+def shaded_scene():
+    """A geometry-only cloud, the 'photo' its own shaded view at the truth: the machinery free of a modality gap."""
+    s = generate_scene("intersection", 1, SynthOptions(width=960, height=540, points=600_000, distortion=False))
+    renderer = Renderer(dataclasses.replace(s.cloud, rgb=None, intensity=None), device="cpu")
+    view = renderer.render(s.camera, s.pose)
+    start = s.pose.perturbed(np.r_[0.0, 0.0, 0.0, np.radians(1.0) * np.array([0.6, 0.0, 0.8])])
+    T = start.T_world_from_cam.copy()
+    T[:3, 3] += [0.15, -0.1, 0.05]
+    return s, renderer, fill_holes(view.gray, view.valid), Pose(np.linalg.inv(T))
+
+
+def test_pooled_views_bring_a_geometry_only_pose_back(shaded_scene):
+    s, renderer, photo, start = shaded_scene
+    assert start.rotation_error_deg(s.pose) > 0.99 and start.centre_error_m(s.pose) > 0.18
+    out = refine(renderer, s.camera, photo, start, RefineOptions(method="views", views=4))
+    assert out.success, out.reason
+    # from 1 deg / 0.19 m: measured 0.075 deg / 0.022 m from 3,794 inliers of 4 views (2.6 px RMS: keypoints of
+    # XFeat's grid); one view alone ends 0.2-0.4 deg off
+    assert out.pose.rotation_error_deg(s.pose) < 0.2 and out.pose.centre_error_m(s.pose) < 0.06
+    assert out.samples > 2000 and out.inlier_fraction > 0.6 and out.rms_px < 3.5
+    assert 0 < out.sigma_rot_deg < 0.05 and 0 < out.sigma_trans_m < 0.02
+
+
+def test_pooled_views_fail_with_a_reason(shaded_scene):
+    s, renderer, photo, start = shaded_scene
+    few = refine(renderer, s.camera, photo, start, RefineOptions(method="views", views=1, work_side=480,
+                                                                   views_min_inliers=100_000))
+    assert not few.success and few.pose is None and "PnP inliers" in few.reason and "need 100000" in few.reason
+    blank = np.full(photo.shape, 0.5, np.float32)
+    none = refine(renderer, s.camera, blank, start, RefineOptions(method="views", views=1, work_side=480))
+    assert not none.success and none.pose is None and none.reason.startswith("pooled views:")
+
+
+def test_views_options_are_checked():
+    with pytest.raises(InputError, match="views >= 1"):
+        RefineOptions(views=0)
+    with pytest.raises(InputError, match="jitters"):
+        RefineOptions(views_jitter_deg=-1.0)
+    with pytest.raises(InputError, match="unknown matcher"):
+        RefineOptions(views_matcher="superglue")
+    with pytest.raises(InputError, match="views_min_inliers"):
+        RefineOptions(views_min_inliers=3)
+
+
+def test_registration_keeps_the_pooled_views_pose_on_its_own_evidence(shaded_scene, monkeypatch):
+    """For a cloud without colour or intensity registration refines with pooled views and keeps their pose
+    even where the local NCC check would turn it down: shaded views score as low at the truth as off it."""
+    import importlib
+
+    from roadreg.initial import InitialGuess
+    from roadreg.pipeline import RegisterOptions, register
+
+    s, renderer, photo, start = shaded_scene
+    reg_module = importlib.import_module("roadreg.pipeline.register")
+    monkeypatch.setattr(reg_module, "initial_guess", lambda *a, **k: InitialGuess(True, None, start, inliers=80))
+    scores = iter([0.9, 0.1])  # the start's view scores far better than the refined pose's
+    monkeypatch.setattr(reg_module._SimilarityCheck, "__call__", lambda self, pose, opts: next(scores))
+    out = register(renderer, s.camera, photo, s.pose.centre_world,
+                   RegisterOptions(refine=RefineOptions(method="photometric", views=4)))
+    assert out.success and out.stage == "refine" and out.refinement.samples > 2000
+    assert out.similarity == 0.1  # reported for the pose kept
+    assert out.pose.rotation_error_deg(s.pose) < 0.2 < start.rotation_error_deg(s.pose)
