@@ -231,7 +231,8 @@ def test_geometry_only_clouds_are_refined_by_pooled_views(scene, monkeypatch):
     kept = register(renderer, camera, photo, truth.centre_world, RegisterOptions(refine=fast, shaded_method=None))
     assert kept.success and kept.stage == "initial" and kept.refinement is None and "skipped" in kept.note
     assert np.allclose(kept.pose.T_cam_from_world, start.T_cam_from_world) and methods == ["views"]
-    forced = register(renderer, camera, photo, truth.centre_world, RegisterOptions(shaded_method="photometric"))
+    cheap = RefineOptions(work_side=640, photometric_levels=((0.5, 1.0),), photometric_wide_start=())
+    forced = register(renderer, camera, photo, truth.centre_world, RegisterOptions(refine=cheap, shaded_method="photometric"))
     assert forced.success and forced.refinement is not None and methods == ["views", "photometric"]
     with pytest.raises(InputError, match="shaded_method"):
         RegisterOptions(shaded_method="sam")
