@@ -17,9 +17,9 @@ import cv2
 import numpy as np
 
 from roadreg.camera import Camera
+from roadreg.errors import InputError
 from roadreg.initial import InitialGuess, InitialGuessOptions, initial_guess
 from roadreg.pose import Pose
-from roadreg.errors import InputError
 from roadreg.refine import REFINE_METHODS, Refinement, RefineOptions, refine
 from roadreg.render import Renderer
 from roadreg.render.values import resolve_appearance
