@@ -56,11 +56,14 @@ def test_detect_up_finds_a_tilted_ground(rng):
 
 @pytest.fixture(scope="module")
 def scene_guess():
+    scenes = {}  # (preset, seed) -> (scene, renderer, photo): each generated once for the module's tests
+
     def run(preset: str, seed: int, opts: InitialGuessOptions = InitialGuessOptions()):
-        s = generate_scene(preset, seed, SynthOptions(width=960, height=540, points=600_000))
-        g = initial_guess(Renderer(s.cloud, device="cpu"), s.camera, to_gray_float(s.image_bgr), s.rough_position_world,
-                          opts)
-        return s, g
+        if (preset, seed) not in scenes:
+            s = generate_scene(preset, seed, SynthOptions(width=960, height=540, points=600_000))
+            scenes[preset, seed] = s, Renderer(s.cloud, device="cpu"), to_gray_float(s.image_bgr)
+        s, renderer, photo = scenes[preset, seed]
+        return s, initial_guess(renderer, s.camera, photo, s.rough_position_world, opts)
     return run
 
 
