@@ -107,3 +107,13 @@ def test_skew_is_applied_both_ways(rng):
     uv_d, _ = cam.project(P)
     rays = cam.unproject(uv_d)
     assert np.allclose(rays, P / np.linalg.norm(P, axis=1, keepdims=True), atol=1e-9)
+
+
+def test_fit_image_scales_image_and_camera_together():
+    cam = Camera(1920, 1080, np.array([[1500.0, 0, 959.5], [0, 1500.0, 539.5], [0, 0, 1]]), np.zeros(0))
+    image = np.zeros((1080, 1920), np.float32)
+    same, same_cam = cam.fit_image(image, 1920)
+    assert same is image and same_cam is cam  # already fits: nothing resized
+    small, small_cam = cam.fit_image(image, 960)
+    assert small.shape == (540, 960) and small_cam.size == (960, 540)
+    assert small_cam.fx == pytest.approx(750.0) and small_cam.cx == pytest.approx(479.5)

@@ -188,6 +188,15 @@ class Camera:
         K[1, 2] = (K[1, 2] + 0.5) * sy - 0.5
         return Camera(w, h, K, self.dist, self.model)
 
+    def fit_image(self, image: np.ndarray, max_side: int) -> tuple[np.ndarray, "Camera"]:
+        """The image resized (area interpolation) so that its longer side is at most max_side, and the camera
+        scaled with it; both as they are when the image already fits."""
+        scale = min(1.0, max_side / max(self.size))
+        if scale == 1.0:
+            return image, self
+        cam = self.scaled(scale)
+        return cv2.resize(image, cam.size, interpolation=cv2.INTER_AREA), cam
+
     def undistort_maps(self) -> tuple[np.ndarray, np.ndarray]:
         """cv2.remap maps (H, W) float32 that undistort this camera's image onto `without_distortion()`."""
         if self.model == "fisheye":

@@ -9,7 +9,8 @@ import numpy as np
 from roadreg.camera import Camera
 from roadreg.match import Features, Matches
 from roadreg.pose import Pose
-from roadreg.render import RenderResult
+from roadreg.render import Renderer, RenderOptions, RenderResult
+from roadreg.render.fill import fill_holes
 
 
 @dataclass(frozen=True)
@@ -31,6 +32,15 @@ def correspondences(photo: Features, view_features: Features, matches: Matches,
     row = np.clip(np.round(uv_view[:, 1]).astype(int), 0, view.valid.shape[0] - 1)
     ok = view.valid[row, col]
     return photo.keypoints_px[matches.idx0][ok], view.xyz_world[row[ok], col[ok]]
+
+
+def view_correspondences(renderer: Renderer, camera: Camera, pose: Pose, options: RenderOptions, matcher,
+                         photo: Features) -> tuple[np.ndarray, np.ndarray, RenderResult]:
+    """Render at `pose` (T_cam_from_world) and match the view to the photo's features: photo pixels (M, 2), the
+    world points (M, 3) the view shows there, and the view."""
+    view = renderer.render(camera, pose, options)
+    feats = matcher.features(fill_holes(view.gray, view.valid), view.valid)
+    return correspondences(photo, feats, matcher.match(photo, feats), view) + (view,)
 
 
 def solve_pnp(uv_px: np.ndarray, xyz_world: np.ndarray, camera: Camera, origin_world: np.ndarray,

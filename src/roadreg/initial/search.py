@@ -9,17 +9,15 @@ from collections.abc import Callable
 from concurrent.futures import Executor, Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 
-import cv2
 import numpy as np
 
 from roadreg.camera import Camera
 from roadreg.initial.options import InitialGuessOptions
-from roadreg.initial.pnp import PnPResult, correspondences, solve_pnp
+from roadreg.initial.pnp import PnPResult, solve_pnp, view_correspondences
 from roadreg.initial.up import detect_up
 from roadreg.match import make_matcher
 from roadreg.pose import Pose
 from roadreg.render import Renderer
-from roadreg.render.fill import fill_holes
 from roadreg.render.values import resolve_appearance
 from roadreg.similarity import local_ncc
 
@@ -55,10 +53,7 @@ class _Context:
 
     def __init__(self, renderer: Renderer, camera: Camera, photo_gray: np.ndarray, opts: InitialGuessOptions,
                  pool: Executor):
-        scale = min(1.0, opts.work_side / max(camera.width, camera.height))
-        self.camera = camera.scaled(scale) if scale < 1.0 else camera
-        self.photo = cv2.resize(photo_gray.astype(np.float32), self.camera.size, interpolation=cv2.INTER_AREA) \
-            if scale < 1.0 else photo_gray.astype(np.float32)
+        self.photo, self.camera = camera.fit_image(photo_gray.astype(np.float32), opts.work_side)
         self.renderer = renderer
         self.opts = opts
         self.matcher = make_matcher(opts.matcher)
@@ -70,12 +65,10 @@ class _Context:
 
     def _match_view(self, pose: Pose):
         """Render at `pose`, match to the photo, solve PnP: (PnP result, the view)."""
-        view = self.renderer.render(self.camera, pose, self.opts.render)
+        uv, xyz, view = view_correspondences(self.renderer, self.camera, pose, self.opts.render, self.matcher,
+                                             self.photo_features)
         with self._lock:
             self.tried += 1
-        feats = self.matcher.features(fill_holes(view.gray, view.valid), view.valid)
-        matches = self.matcher.match(self.photo_features, feats)
-        uv, xyz = correspondences(self.photo_features, feats, matches, view)
         return solve_pnp(uv, xyz, self.camera, self.renderer.cloud.origin, self.opts.ransac_px), view
 
     def evaluate(self, pose: Pose, source: str) -> Candidate:
@@ -183,8 +176,7 @@ def _finer(firsts: list[Candidate], yaws: np.ndarray, position: np.ndarray, up: 
 
 def _score_search(ctx: _Context, position: np.ndarray, up: np.ndarray) -> list[tuple[Pose, str]]:
     """The few headings (of 36 x 6) whose low-resolution renders correlate best with the photo."""
-    cam = ctx.camera.scaled(min(1.0, 240.0 / max(ctx.camera.size)))
-    photo = cv2.resize(ctx.photo, cam.size, interpolation=cv2.INTER_AREA)
+    photo, cam = ctx.camera.fit_image(ctx.photo, 240)
     poses = _hypotheses(position, up, np.arange(0.0, 360.0, 10.0), (5.0, 10.0, 15.0, 20.0, 25.0, 30.0))
     scores = []
     for (pose, _), view in zip(poses, ctx.renderer.render_many(cam, [p for p, _ in poses], ctx.opts.render)):

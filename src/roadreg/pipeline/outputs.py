@@ -42,11 +42,8 @@ def write_result(path: str | Path, result: dict) -> None:
 
 
 def _display(camera: Camera, photo_bgr: np.ndarray) -> tuple[Camera, np.ndarray]:
-    scale = min(1.0, OVERLAY_SIDE / max(camera.size))
-    if scale == 1.0:
-        return camera, photo_bgr
-    cam = camera.scaled(scale)
-    return cam, cv2.resize(photo_bgr, cam.size, interpolation=cv2.INTER_AREA)
+    photo, cam = camera.fit_image(photo_bgr, OVERLAY_SIDE)
+    return cam, photo
 
 
 def _as_bgr8(image: np.ndarray) -> np.ndarray:

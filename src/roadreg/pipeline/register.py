@@ -13,7 +13,6 @@ import logging
 import time
 from dataclasses import dataclass, field
 
-import cv2
 import numpy as np
 
 from roadreg.camera import Camera
@@ -81,10 +80,8 @@ class _SimilarityCheck:
     """Local NCC between the photo and the view rendered at a pose, at a fixed working size."""
 
     def __init__(self, renderer: Renderer, camera: Camera, photo_gray: np.ndarray, side: int):
-        scale = min(1.0, side / max(camera.size))
         self.renderer = renderer
-        self.camera = camera.scaled(scale) if scale < 1.0 else camera
-        self.photo = cv2.resize(np.asarray(photo_gray, np.float32), self.camera.size, interpolation=cv2.INTER_AREA)
+        self.photo, self.camera = camera.fit_image(np.asarray(photo_gray, np.float32), side)
 
     def __call__(self, pose: Pose, render_options) -> float:
         view = self.renderer.render(self.camera, pose, render_options)

@@ -2,7 +2,6 @@
 uncertainty from J^T J."""
 from __future__ import annotations
 
-import cv2
 import numpy as np
 from scipy.optimize import least_squares
 
@@ -16,10 +15,7 @@ def working_view(camera: Camera, photo_gray: np.ndarray, work_side: int) -> tupl
     photo = np.asarray(photo_gray, np.float32)
     if camera.is_distorted:
         photo, camera = camera.undistort_image(photo)
-    scale = min(1.0, work_side / max(camera.width, camera.height))
-    if scale < 1.0:
-        camera = camera.scaled(scale)
-        photo = cv2.resize(photo, camera.size, interpolation=cv2.INTER_AREA)
+    photo, camera = camera.fit_image(photo, work_side)
     return camera, photo
 
 

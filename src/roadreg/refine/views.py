@@ -16,18 +16,16 @@ import os
 import time
 from concurrent.futures import ThreadPoolExecutor
 
-import cv2
 import numpy as np
 
 from roadreg.camera import Camera
-from roadreg.initial.pnp import correspondences, solve_pnp
+from roadreg.initial.pnp import solve_pnp, view_correspondences
 from roadreg.match import make_matcher
-from roadreg.pose import Pose, hat
+from roadreg.pose import Pose
 from roadreg.refine.geometry import moved, sigmas
 from roadreg.refine.options import RefineOptions
 from roadreg.refine.report import Refinement
 from roadreg.render import Renderer
-from roadreg.render.fill import fill_holes
 
 log = logging.getLogger(__name__)
 
@@ -46,13 +44,12 @@ def reprojection_jacobian(T_cam_from_world: np.ndarray, xyz_world: np.ndarray, c
     """(2N, 6) Jacobian of the pinhole pixels of world points (N, 3) under T <- exp(rho, phi) T."""
     xc = xyz_world @ T_cam_from_world[:3, :3].T + T_cam_from_world[:3, 3]
     x, y, z = xc[:, 0], xc[:, 1], xc[:, 2]
-    d_uv = np.zeros((xc.shape[0], 2, 3))
-    d_uv[:, 0, 0] = camera.fx / z
-    d_uv[:, 0, 2] = -camera.fx * x / z**2
-    d_uv[:, 1, 1] = camera.fy / z
-    d_uv[:, 1, 2] = -camera.fy * y / z**2
-    d_xc = np.concatenate([np.broadcast_to(np.eye(3), (xc.shape[0], 3, 3)), -np.stack([hat(p) for p in xc])], 2)
-    return (d_uv @ d_xc).reshape(-1, 6)
+    zero = np.zeros_like(z)
+    g_u = np.stack([camera.fx / z, zero, -camera.fx * x / z**2], 1)  # d u / d X_cam
+    g_v = np.stack([zero, camera.fy / z, -camera.fy * y / z**2], 1)
+    # d X_cam = rho + phi x X_cam, so d u = g . rho + phi . (X_cam x g)
+    rows = [np.concatenate([g, np.cross(xc, g)], 1) for g in (g_u, g_v)]
+    return np.stack(rows, 1).reshape(-1, 6)
 
 
 def refine_views(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, initial: Pose,
@@ -61,21 +58,14 @@ def refine_views(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, ini
     at and around it, against the photo (H, W) float gray in [0, 1] seen by `camera` (distortion included)."""
     opts = options or RefineOptions()
     t0 = time.perf_counter()
-    scale = min(1.0, opts.work_side / max(camera.size))
-    cam = camera.scaled(scale) if scale < 1.0 else camera
-    photo = cv2.resize(np.asarray(photo_gray, np.float32), cam.size, interpolation=cv2.INTER_AREA) \
-        if scale < 1.0 else np.asarray(photo_gray, np.float32)
+    photo, cam = camera.fit_image(np.asarray(photo_gray, np.float32), opts.work_side)
     matcher = make_matcher(opts.views_matcher)
     photo_features = matcher.features(photo)
-
-    def pairs(pose: Pose) -> tuple[np.ndarray, np.ndarray]:
-        view = renderer.render(cam, pose, opts.render)
-        feats = matcher.features(fill_holes(view.gray, view.valid), view.valid)
-        return correspondences(photo_features, feats, matcher.match(photo_features, feats), view)
-
     poses = jittered_poses(initial, opts.views, opts.views_jitter_m, opts.views_jitter_deg, opts.seed)
     with ThreadPoolExecutor(max_workers=min(len(poses), os.cpu_count() or 1, 8)) as pool:
-        found = list(pool.map(pairs, poses))  # rendering, the matcher's network and OpenCV release the GIL
+        # rendering, the matcher's network and OpenCV release the GIL
+        found = list(pool.map(lambda p: view_correspondences(renderer, cam, p, opts.render, matcher, photo_features),
+                              poses))
     uv = np.concatenate([f[0] for f in found])
     xyz = np.concatenate([f[1] for f in found])
     threshold = opts.views_ransac_px * max(cam.size) / 1280.0
