@@ -57,13 +57,16 @@ def test_detect_up_finds_a_tilted_ground(rng):
 @pytest.fixture(scope="module")
 def scene_guess():
     scenes = {}  # (preset, seed) -> (scene, renderer, photo): each generated once for the module's tests
+    guesses = {}  # (preset, seed, options) -> the guess: each run once, since every view's work is deterministic
 
     def run(preset: str, seed: int, opts: InitialGuessOptions = InitialGuessOptions()):
         if (preset, seed) not in scenes:
             s = generate_scene(preset, seed, SynthOptions(width=960, height=540, points=600_000))
             scenes[preset, seed] = s, Renderer(s.cloud, device="cpu"), to_gray_float(s.image_bgr)
         s, renderer, photo = scenes[preset, seed]
-        return s, initial_guess(renderer, s.camera, photo, s.rough_position_world, opts)
+        if (preset, seed, opts) not in guesses:
+            guesses[preset, seed, opts] = initial_guess(renderer, s.camera, photo, s.rough_position_world, opts)
+        return s, guesses[preset, seed, opts]
     return run
 
 
@@ -84,13 +87,14 @@ def test_early_stop_skips_views_without_changing_the_answer(scene_guess):
 
 
 def test_views_in_threads_give_the_answer_of_one_at_a_time(scene_guess):
-    # every view's render, network and PnP are deterministic, so only the order of work changes
+    # every view's render, network and PnP are deterministic, so only the order of work changes; the default
+    # runs as many views at once as the machine has cores (2 on CI), and its guess is the one tested above
     _, one = scene_guess("straight-road", 1, InitialGuessOptions(threads=1))
-    _, four = scene_guess("straight-road", 1, InitialGuessOptions(threads=4))
-    assert one.success and four.success
-    np.testing.assert_array_equal(one.pose.T_cam_from_world, four.pose.T_cam_from_world)
-    assert (one.inliers, one.similarity, one.strategy) == (four.inliers, four.similarity, four.strategy)
-    assert one.tried <= four.tried <= one.tried + 3  # at most the views running beside the accepted one
+    _, pooled = scene_guess("straight-road", 1)
+    assert one.success and pooled.success
+    np.testing.assert_array_equal(one.pose.T_cam_from_world, pooled.pose.T_cam_from_world)
+    assert (one.inliers, one.similarity, one.strategy) == (pooled.inliers, pooled.similarity, pooled.strategy)
+    assert one.tried <= pooled.tried <= one.tried + 3  # at most the views running beside the accepted one
 
 
 def test_an_error_in_one_view_stops_the_sweep_without_waiting_for_the_rest(monkeypatch):

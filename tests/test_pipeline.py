@@ -99,9 +99,17 @@ def test_locate_finds_the_cones_at_the_true_pose(scene):
     assert r.exit_code == 2 and "outside the 960x540 image" in r.output
 
 
-def test_register_refuses_low_texture_with_exit_1(tmp_path):
-    scene = tmp_path / "flat"
-    make_scene("low-texture", 1, scene, SynthOptions(width=640, height=360, points=200_000))
+def test_register_reports_a_failed_guess_with_exit_1(scene, tmp_path, monkeypatch):
+    """A scene the initial guess cannot register (test_initial runs the low-texture preset to its refusal; here
+    the guess is made to fail at once): exit 1, a result.json without a pose replacing the old one, an overlay
+    of the photo alone."""
+    import importlib
+
+    from roadreg.initial import InitialGuess
+
+    reason = "only 7 PnP inliers (need 25)"
+    reg_module = importlib.import_module("roadreg.pipeline.register")
+    monkeypatch.setattr(reg_module, "initial_guess", lambda *a, **k: InitialGuess(False, reason, None, inliers=7))
     out = tmp_path / "reg"
     out.mkdir()
     (out / "result.json").write_text("old")
@@ -109,7 +117,7 @@ def test_register_refuses_low_texture_with_exit_1(tmp_path):
                scene / "camera.json", "--position", position_arg(scene), "--out", out, "--device", "cpu")
     assert r.exit_code == 1, r.output
     result = json.loads((out / "result.json").read_text())
-    assert result["success"] is False and result["T_cam_from_world"] is None and len(result["reason"]) > 20
+    assert result["success"] is False and result["T_cam_from_world"] is None and reason in result["reason"]
     assert (out / "overlay.png").exists() and not (out / "compare.png").exists()
     e = invoke("evaluate", "--result", out / "result.json", "--gt", scene / "gt.json")
     assert e.exit_code == 2 and "holds no pose" in e.output
@@ -157,7 +165,8 @@ def test_batch_registers_three_cameras_once_and_resumes(scene, tmp_path):
     pos = [float(v) for v in position_arg(scene).split(",")]
     shutil.copy(scene / "image.png", tmp_path / "a.png")
     cams = [{"name": "cam-a", "image": "a.png", "camera": str(scene / "camera.json"), "position": pos},
-            {"name": "cam-b", "image": str(scene / "image.png"), "camera": str(scene / "camera.json"), "position": pos},
+            {"name": "cam-b", "image": str(scene / "image.png"), "camera": str(scene / "camera.json"),
+             "init_pose": str(scene / "gt.json")},
             {"name": "cam-c", "image": "missing.png", "camera": str(scene / "camera.json"), "position": pos}]
     manifest = tmp_path / "manifest.json"
     manifest.write_text(json.dumps({"cloud": str(scene / "cloud.laz"), "cameras": cams}))
@@ -168,13 +177,15 @@ def test_batch_registers_three_cameras_once_and_resumes(scene, tmp_path):
     assert len(rows) == 4 and "cam-c,bad input" in rows[3] and "missing.png: no such file" in rows[3]
     a, b = (json.loads((out / n / "result.json").read_text()) for n in ("cam-a", "cam-b"))
     assert a["success"] and b["success"]
-    assert a["T_cam_from_world"] == b["T_cam_from_world"]  # same photo, same cloud: deterministic
+    truth = read_pose(scene / "gt.json")
+    assert pose_errors(read_pose(out / "cam-a" / "result.json"), truth)["rotation_deg"] < 2.0  # the initial guess
+    assert np.allclose(b["T_cam_from_world"], truth.T_cam_from_world)  # given and not refined: kept as given
     # resume: cam-a and cam-b are done; an interrupted cam-b (no result.json) is redone
     mtime = (out / "cam-a" / "result.json").stat().st_mtime_ns
     (out / "cam-b" / "result.json").unlink()
     r = invoke("batch", manifest, "--out", out, "--device", "cpu", "--no-refine")
     assert "done earlier" in r.output and (out / "cam-a" / "result.json").stat().st_mtime_ns == mtime
-    assert json.loads((out / "cam-b" / "result.json").read_text())["T_cam_from_world"] == a["T_cam_from_world"]
+    assert json.loads((out / "cam-b" / "result.json").read_text())["T_cam_from_world"] == b["T_cam_from_world"]
 
 
 def test_manifest_errors_name_the_camera(tmp_path):
@@ -187,12 +198,15 @@ def test_manifest_errors_name_the_camera(tmp_path):
     assert r.exit_code == 2 and "unique folder name" in r.output
 
 
-def test_demo_registers_a_synthetic_scene_end_to_end(tmp_path):
+def test_demo_registers_a_synthetic_scene_end_to_end(tmp_path, monkeypatch):
+    import roadreg.demo
+
+    monkeypatch.setattr(roadreg.demo, "DEMO_SCENE", SynthOptions(width=640, height=360, points=300_000))  # a third of the time
     r = invoke("demo", "--out", tmp_path, "--device", "cpu")
     assert r.exit_code == 0, r.output
     assert "intersection seed 1: registered" in r.output and "pose error:" in r.output
     summary = json.loads((tmp_path / "evaluation.json").read_text())
-    assert summary["errors"]["rotation_deg"] < 0.5 and summary["errors"]["centre_m"] < 0.2  # measured 0.16 deg, 0.04 m
+    assert summary["errors"]["rotation_deg"] < 0.5 and summary["errors"]["centre_m"] < 0.2  # measured 0.13 deg, 0.04 m
     assert summary["errors"]["cones"]["median_pct"] < 2.0
     for name in ("result.json", "overlay.png", "compare.png"):
         assert (tmp_path / "registration" / name).stat().st_size > 100

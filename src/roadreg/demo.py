@@ -20,6 +20,7 @@ from roadreg.synth import SynthOptions, make_scene
 
 log = logging.getLogger(__name__)
 DEMO_PRESET, DEMO_SEED = "intersection", 1
+DEMO_SCENE = SynthOptions(width=1280, height=720, points=1_000_000)
 
 
 def run_demo(out_dir: str | Path, device: str | None = None, preset: str = DEMO_PRESET, seed: int = DEMO_SEED) -> dict:
@@ -28,7 +29,7 @@ def run_demo(out_dir: str | Path, device: str | None = None, preset: str = DEMO_
     device = resolve_device(device)  # a missing GPU is reported before the scene is made
     out = Path(out_dir)
     scene = out / "scene"
-    make_scene(preset, seed, scene, SynthOptions(width=1280, height=720, points=1_000_000))
+    make_scene(preset, seed, scene, DEMO_SCENE)
     rough = np.array(json.loads((scene / "scene.json").read_text())["rough_position"], np.float64)
     run = register_files(scene / "image.png", scene / "cloud.laz", scene / "camera.json", rough,
                          out / "registration", device=device)

@@ -175,12 +175,16 @@ def _finer(firsts: list[Candidate], yaws: np.ndarray, position: np.ndarray, up: 
 
 
 def _score_search(ctx: _Context, position: np.ndarray, up: np.ndarray) -> list[tuple[Pose, str]]:
-    """The few headings (of 36 x 6) whose low-resolution renders correlate best with the photo."""
+    """The few headings (of 36 x 6) whose low-resolution renders correlate best with the photo, rendered in the
+    context's threads."""
     photo, cam = ctx.camera.fit_image(ctx.photo, 240)
     poses = _hypotheses(position, up, np.arange(0.0, 360.0, 10.0), (5.0, 10.0, 15.0, 20.0, 25.0, 30.0))
-    scores = []
-    for (pose, _), view in zip(poses, ctx.renderer.render_many(cam, [p for p, _ in poses], ctx.opts.render)):
-        scores.append(local_ncc(view.gray, photo, view.valid, blur_px=1.0, window_px=4.0))
+
+    def score(pose: Pose) -> float:
+        view = ctx.renderer.render(cam, pose, ctx.opts.render)
+        return local_ncc(view.gray, photo, view.valid, blur_px=1.0, window_px=4.0)
+
+    scores = list(ctx.pool.map(score, [p for p, _ in poses]))
     best = np.argsort(scores)[::-1][: ctx.opts.candidates]
     return [(poses[i][0], f"score-search {poses[i][1]} (NCC {scores[i]:.2f})") for i in best]
 
