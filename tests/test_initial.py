@@ -140,14 +140,61 @@ def test_verification_thresholds_name_what_failed():
     opts = InitialGuessOptions()
     pose = Pose.from_heading(ORIGIN, 0.0, 10.0)
     good = PnPResult(True, None, pose, inliers=80, spread=0.4, rmse_px=1.5, matches=200)
-    assert _verdict(Candidate(good, 0.3, "x"), opts, shaded=False) is None
-    # geometry-only renders resemble photos less: 0.05 passes only for them
-    assert "resemble" in _verdict(Candidate(good, 0.05, "x"), opts, shaded=False)
-    assert _verdict(Candidate(good, 0.05, "x"), opts, shaded=True) is None
+    assert _verdict(Candidate(good, 0.3, "x"), opts, shaded=False, agreeing=1) is None
+    assert "resemble" in _verdict(Candidate(good, 0.05, "x"), opts, shaded=False, agreeing=5)
+    # geometry-only clouds: the NCC of shaded views is not evidence, other views leading to the pose are
+    assert _verdict(Candidate(good, 0.0, "x"), opts, shaded=True, agreeing=2) is None
+    assert "only 1 of the views" in _verdict(Candidate(good, 0.3, "x"), opts, shaded=True, agreeing=1)
     few = PnPResult(True, None, pose, inliers=20, spread=0.4, rmse_px=1.5, matches=200)
-    assert "20 PnP inliers" in _verdict(Candidate(few, 0.3, "x"), opts, shaded=False)
+    assert "20 PnP inliers" in _verdict(Candidate(few, 0.3, "x"), opts, shaded=False, agreeing=1)
     bunched = PnPResult(True, None, pose, inliers=80, spread=0.1, rmse_px=1.5, matches=200)
-    assert "cover 10.0%" in _verdict(Candidate(bunched, 0.3, "x"), opts, shaded=False)
+    assert "cover 10.0%" in _verdict(Candidate(bunched, 0.3, "x"), opts, shaded=True, agreeing=5)
+
+
+def test_agreement_counts_the_hypotheses_near_a_pose():
+    from roadreg.initial.pnp import PnPResult
+    from roadreg.initial.search import Candidate, _agreeing
+
+    pose = Pose.from_heading(ORIGIN, 30.0, 10.0)
+    near = [Pose.from_heading(ORIGIN + [0.5, 0.0, 0.0], 33.0, 8.0), Pose.from_heading(ORIGIN, 26.0, 11.0)]
+    far = [Pose.from_heading(ORIGIN, 40.0, 10.0), Pose.from_heading(ORIGIN + [2.5, 0.0, 0.0], 30.0, 10.0)]
+    hyps = [Candidate(PnPResult(True, None, p, inliers=30), 0.0, "") for p in near + far]
+    assert _agreeing(pose, hyps) == 2  # 3.6 deg / 0.5 m and 4.1 deg in; 10 deg and 2.5 m out
+
+
+def test_pooling_takes_the_pairs_of_the_hypotheses_near_the_chosen_pose(rng):
+    """Geometry-only clouds: the chosen pose is re-solved on its pairs and those of the hypotheses within
+    2 deg / 1 m of it; a hypothesis further off, with more pairs consistent with its own pose, is left out."""
+    from types import SimpleNamespace
+
+    from roadreg.initial.search import Candidate, _Context
+
+    camera = Camera(640, 480, [[500.0, 0, 320], [0, 500.0, 240], [0, 0, 1]])
+    truth = Pose.from_heading(ORIGIN, 30.0, 12.0)
+    far_pose = Pose.from_heading(ORIGIN + [0.3, 0.0, 0.0], 34.5, 12.0)
+
+    def hypothesis(pose: Pose, n: int, noise_px: float) -> Candidate:
+        """n pairs consistent with `pose`, plus as many random ones; its own PnP solved on them."""
+        uv = rng.uniform([0, 0], [640, 480], (n, 2))
+        rays = camera.unproject(uv)
+        xyz = (rays * (rng.uniform(8.0, 60.0, n) / rays[:, 2])[:, None] - pose.t) @ pose.R
+        uv = np.concatenate([uv + rng.normal(0, noise_px, uv.shape), rng.uniform([0, 0], [640, 480], (n, 2))])
+        xyz = np.concatenate([xyz, xyz[rng.permutation(n)]])
+        return Candidate(solve_pnp(uv, xyz, camera, ORIGIN, 4.0), 0.0, "h", uv, xyz)
+
+    best = hypothesis(truth, 20, 2.5)
+    near = [hypothesis(truth, 40, 1.5) for _ in range(2)]
+    far = hypothesis(far_pose, 150, 1.0)
+    assert best.pnp.success and far.pnp.pose.rotation_error_deg(best.pnp.pose) > 4.0
+    ctx = SimpleNamespace(camera=camera, renderer=SimpleNamespace(cloud=SimpleNamespace(origin=ORIGIN)),
+                          opts=InitialGuessOptions(), scored=lambda c: c)
+    pooled = _Context.pooled(ctx, best, near + [far])
+    # best and the two near ones: 100 true pairs, of which 2.5 and 1.5 px noise puts a few past the 4 px threshold
+    assert pooled.pnp.inliers >= 85 and pooled.uv_px.shape[0] == 40 + 2 * 80
+    assert pooled.pnp.pose.rotation_error_deg(truth) < best.pnp.pose.rotation_error_deg(truth) + 0.02
+    assert pooled.pnp.pose.rotation_error_deg(truth) < 0.1 and pooled.pnp.pose.centre_error_m(truth) < 0.05
+    alone = _Context.pooled(ctx, best, [far])  # nothing near: the chosen candidate as it was
+    assert alone is best
 
 
 def test_finer_yaws_lie_halfway_around_the_best_supported_views():

@@ -22,9 +22,11 @@ class InitialGuessOptions:
     max_rmse_px: float = 3.0  # and this inlier reprojection RMS at the working size (uniform errors under the
     # 4 px threshold give about 2.3 px; inliers crowding at the threshold mean a poor fit)
     min_similarity: float = 0.08  # and a re-render at the pose that correlates with the photo (local NCC)
-    # the same for geometry-only clouds (headlight/sky shading), which resemble photos less: right poses on
-    # hku-mlcc scored 0.04-0.07
-    min_similarity_shaded: float = 0.03
+    # geometry-only clouds (headlight/sky shading) instead need this many hypotheses (first-pass views, finer
+    # yaws, score-search seeds) whose own PnP poses lie within 5 deg / 2 m of the pose: their shaded views score
+    # 0.03-0.08 at the truth and off it on hku-mlcc, so the NCC threshold let a 5 deg pose through and turned
+    # down a 2.3 deg one that four views agreed on (benchmarks/RESULTS.md, stop 12)
+    min_agreeing_shaded: int = 2
     ambiguity: float = 0.7  # fail when a different pose gets this fraction of the best one's inliers
     max_centre_offset_m: float = 6.0  # the pose's centre must lie this close to the rough position
     max_roll_deg: float = 10.0  # roadside cameras hang level: more roll than this is a wrong pose
@@ -57,5 +59,7 @@ class InitialGuessOptions:
             raise InputError(f"early_stop_inliers must be >= 0, got {self.early_stop_inliers}")
         if self.threads is not None and self.threads < 1:
             raise InputError(f"threads must be >= 1 or None, got {self.threads}")
+        if self.min_agreeing_shaded < 1:
+            raise InputError(f"min_agreeing_shaded must be >= 1, got {self.min_agreeing_shaded}")
         if self.min_inliers < 6:
             raise InputError(f"min_inliers must be >= 6 (PnP needs them), got {self.min_inliers}")

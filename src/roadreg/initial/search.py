@@ -1,6 +1,7 @@
 """The initial guess: virtual cameras at the rough position, matching, PnP, re-rendering, verification."""
 from __future__ import annotations
 
+import dataclasses
 import logging
 import os
 import threading
@@ -17,11 +18,12 @@ from roadreg.initial.pnp import PnPResult, solve_pnp, view_correspondences
 from roadreg.initial.up import detect_up
 from roadreg.match import make_matcher
 from roadreg.pose import Pose
-from roadreg.render import Renderer
+from roadreg.render import Renderer, RenderResult
 from roadreg.render.values import resolve_appearance
 from roadreg.similarity import local_ncc
 
 log = logging.getLogger(__name__)
+POOL_WITHIN = (2.0, 1.0)  # deg, m: the hypotheses pooled with the chosen one, and how far the pooled pose may move
 
 
 @dataclass(frozen=True)
@@ -29,6 +31,8 @@ class Candidate:
     pnp: PnPResult
     similarity: float  # local NCC of the view rendered at pnp.pose with the photo
     source: str  # which hypothesis it came from, for the log
+    uv_px: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))  # the photo pixels PnP was solved on
+    xyz_world: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))  # and the world points they matched
 
 
 @dataclass(frozen=True)
@@ -63,17 +67,18 @@ class _Context:
         self.tried = 0
         self._lock = threading.Lock()
 
-    def _match_view(self, pose: Pose):
-        """Render at `pose`, match to the photo, solve PnP: (PnP result, the view)."""
+    def _match_view(self, pose: Pose, source: str) -> tuple[Candidate, RenderResult]:
+        """Render at `pose`, match to the photo, solve PnP: (the candidate, not yet scored by similarity; the view)."""
         uv, xyz, view = view_correspondences(self.renderer, self.camera, pose, self.opts.render, self.matcher,
                                              self.photo_features)
         with self._lock:
             self.tried += 1
-        return solve_pnp(uv, xyz, self.camera, self.renderer.cloud.origin, self.opts.ransac_px), view
+        pnp = solve_pnp(uv, xyz, self.camera, self.renderer.cloud.origin, self.opts.ransac_px)
+        return Candidate(pnp, 0.0, source, uv, xyz), view
 
     def evaluate(self, pose: Pose, source: str) -> Candidate:
         """A hypothesis at `pose`, not yet scored by similarity."""
-        return Candidate(self._match_view(pose)[0], 0.0, source)
+        return self._match_view(pose, source)[0]
 
     def evaluate_all(self, hypotheses: list[tuple[Pose, str]],
                      stop: Callable[[Candidate], bool] | None = None) -> list[Candidate]:
@@ -101,12 +106,29 @@ class _Context:
         """Re-render at the estimate and match again while the inlier count grows (the paper's second pass);
         the similarity is that of the view rendered at the pose kept."""
         for k in range(self.opts.rounds):
-            pnp, view = self._match_view(cand.pnp.pose)  # the view shows cand.pnp.pose
-            if not pnp.success or pnp.inliers <= cand.pnp.inliers:
-                return Candidate(cand.pnp, self.similarity(view), cand.source)
-            cand = Candidate(pnp, 0.0, f"{cand.source}/round{k + 1}")
+            again, view = self._match_view(cand.pnp.pose, f"{cand.source}/round{k + 1}")  # the view shows cand.pnp.pose
+            if not again.pnp.success or again.pnp.inliers <= cand.pnp.inliers:
+                return dataclasses.replace(cand, similarity=self.similarity(view))
+            cand = again
+        return self.scored(cand)
+
+    def scored(self, cand: Candidate) -> Candidate:
+        """`cand` with the similarity of the view rendered at its pose."""
         view = self.renderer.render(self.camera, cand.pnp.pose, self.opts.render)
-        return Candidate(cand.pnp, self.similarity(view), cand.source)
+        return dataclasses.replace(cand, similarity=self.similarity(view))
+
+    def pooled(self, best: Candidate, hypotheses: list[Candidate]) -> Candidate:
+        """One PnP on the pairs of `best` and of every hypothesis whose own pose lies within 2 deg / 1 m of it:
+        the pooled pose, when it stays that near `best` with more inliers, else `best`. (Each view's pairs lean
+        towards the pose it was rendered at: on hku-mlcc, pooling views up to 4.5 deg away from a 0.8 deg pose
+        gave 5.2 deg, the far view's side.)"""
+        agree = [h for h in hypotheses if not _differs(h.pnp.pose, best.pnp.pose, *POOL_WITHIN)]
+        uv = np.concatenate([best.uv_px] + [h.uv_px for h in agree])
+        xyz = np.concatenate([best.xyz_world] + [h.xyz_world for h in agree])
+        pnp = solve_pnp(uv, xyz, self.camera, self.renderer.cloud.origin, self.opts.ransac_px)
+        if not pnp.success or pnp.inliers <= best.pnp.inliers or _differs(pnp.pose, best.pnp.pose, *POOL_WITHIN):
+            return best
+        return self.scored(Candidate(pnp, 0.0, f"{best.source}+{len(agree)} pooled", uv, xyz))
 
 
 def _cancel_if_failed(done: Future, later: list[Future]) -> None:
@@ -128,7 +150,9 @@ def _plausible(pnp: PnPResult, position: np.ndarray, up: np.ndarray, opts: Initi
     return None
 
 
-def _verdict(c: Candidate, opts: InitialGuessOptions, shaded: bool) -> str | None:
+def _verdict(c: Candidate, opts: InitialGuessOptions, shaded: bool, agreeing: int) -> str | None:
+    """Why the polished candidate `c` is not verified (None if it is); `agreeing` counts the hypotheses whose own
+    PnP poses lie near its pose."""
     p = c.pnp
     if p.inliers < opts.min_inliers:
         return f"only {p.inliers} PnP inliers (need {opts.min_inliers})"
@@ -136,10 +160,18 @@ def _verdict(c: Candidate, opts: InitialGuessOptions, shaded: bool) -> str | Non
         return f"the inliers cover {p.spread:.1%} of the image (need {opts.min_spread:.0%})"
     if p.rmse_px > opts.max_rmse_px:
         return f"inlier reprojection RMS {p.rmse_px:.1f} px (allowed {opts.max_rmse_px})"
-    needed = opts.min_similarity_shaded if shaded else opts.min_similarity
-    if c.similarity < needed:
-        return f"the view rendered at the pose does not resemble the photo (local NCC {c.similarity:.2f} < {needed})"
+    if shaded and agreeing < opts.min_agreeing_shaded:
+        return (f"only {agreeing} of the views matched lead to this pose (need {opts.min_agreeing_shaded}); the "
+                f"shaded views of a cloud without colour or intensity cannot be checked against the photo")
+    if not shaded and c.similarity < opts.min_similarity:
+        return (f"the view rendered at the pose does not resemble the photo (local NCC {c.similarity:.2f} < "
+                f"{opts.min_similarity})")
     return None
+
+
+def _agreeing(pose: Pose, hypotheses: list[Candidate]) -> int:
+    """How many hypotheses' PnP poses lie within 5 deg / 2 m of `pose`."""
+    return sum(not _differs(h.pnp.pose, pose) for h in hypotheses)
 
 
 def _clearly_right(c: Candidate, position: np.ndarray, up: np.ndarray, opts: InitialGuessOptions) -> bool:
@@ -149,8 +181,8 @@ def _clearly_right(c: Candidate, position: np.ndarray, up: np.ndarray, opts: Ini
             and _plausible(p, position, up, opts) is None)
 
 
-def _differs(a: Pose, b: Pose) -> bool:
-    return a.rotation_error_deg(b) > 5.0 or a.centre_error_m(b) > 2.0
+def _differs(a: Pose, b: Pose, max_deg: float = 5.0, max_m: float = 2.0) -> bool:
+    return a.rotation_error_deg(b) > max_deg or a.centre_error_m(b) > max_m
 
 
 def _hypotheses(position: np.ndarray, up: np.ndarray, yaws: np.ndarray, pitches) -> list[tuple[Pose, str]]:
@@ -241,13 +273,20 @@ def _choose(ctx: _Context, cands: list[Candidate], position: np.ndarray, up: np.
                 if _plausible(p.pnp, position, up, opts) is None]
     if not polished:
         return False, "re-rendering at the best estimates did not keep a plausible pose", None
-    polished.sort(key=lambda c: (_verdict(c, opts, ctx.shaded) is None, c.pnp.inliers * max(c.similarity, 0.0)), reverse=True)
+    agreeing = {id(c): _agreeing(c.pnp.pose, plausible) for c in polished}
+    verdicts = {id(c): _verdict(c, opts, ctx.shaded, agreeing[id(c)]) for c in polished}
+    # shaded views score about the same NCC at right and wrong poses, so there the inliers alone rank
+    polished.sort(key=lambda c: (verdicts[id(c)] is None, c.pnp.inliers * (1.0 if ctx.shaded else max(c.similarity, 0.0))),
+                  reverse=True)
     best = polished[0]
-    reason = _verdict(best, opts, ctx.shaded)
-    if reason is not None:
-        return False, reason, best
-    rivals = [c for c in polished[1:] if _differs(c.pnp.pose, best.pnp.pose) and _verdict(c, opts, ctx.shaded) is None]
+    if verdicts[id(best)] is not None:
+        return False, verdicts[id(best)], best
+    rivals = [c for c in polished[1:] if _differs(c.pnp.pose, best.pnp.pose) and verdicts[id(c)] is None]
     if rivals and rivals[0].pnp.inliers >= opts.ambiguity * best.pnp.inliers:
         return False, (f"ambiguous: two different poses are supported by {best.pnp.inliers} and "
                        f"{rivals[0].pnp.inliers} inliers"), best
+    if ctx.shaded:  # there one view's PnP scatters by a degree or more; the agreeing views' pairs together less
+        pooled = ctx.pooled(best, plausible)
+        if _plausible(pooled.pnp, position, up, opts) is None:
+            best = pooled
     return True, None, best
