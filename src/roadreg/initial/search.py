@@ -273,8 +273,7 @@ def _choose(ctx: _Context, cands: list[Candidate], position: np.ndarray, up: np.
                 if _plausible(p.pnp, position, up, opts) is None]
     if not polished:
         return False, "re-rendering at the best estimates did not keep a plausible pose", None
-    agreeing = {id(c): _agreeing(c.pnp.pose, plausible) for c in polished}
-    verdicts = {id(c): _verdict(c, opts, ctx.shaded, agreeing[id(c)]) for c in polished}
+    verdicts = {id(c): _verdict(c, opts, ctx.shaded, _agreeing(c.pnp.pose, plausible)) for c in polished}
     # shaded views score about the same NCC at right and wrong poses, so there the inliers alone rank
     polished.sort(key=lambda c: (verdicts[id(c)] is None, c.pnp.inliers * (1.0 if ctx.shaded else max(c.similarity, 0.0))),
                   reverse=True)
