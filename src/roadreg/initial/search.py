@@ -66,6 +66,7 @@ class _Context:
         self.pool = pool
         self.tried = 0
         self._lock = threading.Lock()
+        self._polished: dict[int, tuple[Candidate, Candidate]] = {}  # id(hypothesis) -> (it, its polished form)
 
     def _match_view(self, pose: Pose, source: str) -> tuple[Candidate, RenderResult]:
         """Render at `pose`, match to the photo, solve PnP: (the candidate, not yet scored by similarity; the view)."""
@@ -104,7 +105,17 @@ class _Context:
 
     def polish(self, cand: Candidate) -> Candidate:
         """Re-render at the estimate and match again while the inlier count grows (the paper's second pass);
-        the similarity is that of the view rendered at the pose kept."""
+        the similarity is that of the view rendered at the pose kept. Each hypothesis is polished once: the
+        sweep's best come back in the finer yaws' and the score search's choices."""
+        with self._lock:
+            done = self._polished.get(id(cand))
+        if done is None:
+            done = cand, self._polish(cand)  # the hypothesis is kept too, so that its id is not reused
+            with self._lock:
+                self._polished[id(cand)] = done
+        return done[1]
+
+    def _polish(self, cand: Candidate) -> Candidate:
         for k in range(self.opts.rounds):
             again, view = self._match_view(cand.pnp.pose, f"{cand.source}/round{k + 1}")  # the view shows cand.pnp.pose
             if not again.pnp.success or again.pnp.inliers <= cand.pnp.inliers:

@@ -41,11 +41,6 @@ def write_result(path: str | Path, result: dict) -> None:
     write_text(path, json.dumps(result, indent=2) + "\n")
 
 
-def _display(camera: Camera, photo_bgr: np.ndarray) -> tuple[Camera, np.ndarray]:
-    photo, cam = camera.fit_image(photo_bgr, OVERLAY_SIDE)
-    return cam, photo
-
-
 def _as_bgr8(image: np.ndarray) -> np.ndarray:
     if image.dtype != np.uint8:
         image = np.clip(image.astype(np.float32) / (65535.0 if image.dtype == np.uint16 else 1.0) * 255, 0, 255).astype(np.uint8)
@@ -84,7 +79,7 @@ def compare_image(bgr: np.ndarray, view: RenderResult, cells: int = 8) -> np.nda
 
 def write_images(out_dir: Path, renderer: Renderer, camera: Camera, photo: np.ndarray, reg: Registration) -> list[Path]:
     """overlay.png always; compare.png when there is a pose (both from one render at the display size)."""
-    cam, bgr = _display(camera, _as_bgr8(photo))
+    bgr, cam = camera.fit_image(_as_bgr8(photo), OVERLAY_SIDE)
     overlay = out_dir / "overlay.png"
     if reg.pose is None:
         write_image(overlay, failure_image(bgr, reg.reason))
