@@ -8,7 +8,7 @@ error against the rough position's offset.
 variants: each textured preset, seed 1, from the scene's rough position, with a 3 M-point survey (5-6 cm
 spacing on open ground), registered with one thing changed at a time: the paper's depth foreground, direct
 projection, intensity instead of RGB, the cloud thinned to 3 / 8 / 15 cm voxels, the SIFT and ALIKED +
-LightGlue matchers, line-feature refinement with Canny or LSD edges. offsets: intersection 1 from rough
+LightGlue matchers, line-feature refinement with Canny, LSD or HED edges. offsets: intersection 1 from rough
 positions 0-8 m (horizontal, random direction) off the true centre.
 """
 from __future__ import annotations
@@ -51,6 +51,7 @@ VARIANTS = {
     "aliked-lightglue": (None, RegisterOptions(initial=InitialGuessOptions(matcher="aliked-lightglue"))),
     "edges refinement (canny)": (None, RegisterOptions(refine=RefineOptions(method="edges", edges="canny"))),
     "edges refinement (lsd)": (None, RegisterOptions(refine=RefineOptions(method="edges", edges="lsd"))),
+    "edges refinement (hed)": (None, RegisterOptions(refine=RefineOptions(method="edges", edges="hed"))),
 }
 
 

@@ -3,6 +3,7 @@
     python benchmarks/bench_accuracy.py synth --presets intersection,straight-road --seeds 1,2,3 --positions 3
     python benchmarks/bench_accuracy.py synth --size 1280x1024 --points 3000000 --device cuda
     python benchmarks/bench_accuracy.py real --sources hku-mlcc --positions 0,1,2 [--pitches 0,12]
+    python benchmarks/bench_accuracy.py synth --positions 3 --refine-method edges  # line features instead
 
 Synthetic: per run the rotation and centre errors, the stage whose pose was kept, and
 the cones' ground-distance errors (max / median / RMSE %); rough positions: the scene's
@@ -26,6 +27,7 @@ from roadreg.initial import InitialGuessOptions
 from roadreg.io.images import to_gray_float
 from roadreg.pipeline import RegisterOptions, register
 from roadreg.pose import Pose
+from roadreg.refine import REFINE_METHODS, RefineOptions
 from roadreg.render import Renderer
 from roadreg.synth import SynthOptions, generate_scene
 
@@ -123,9 +125,12 @@ def main() -> None:
     ap.add_argument("--realdata", type=Path, default=REALDATA)
     ap.add_argument("--sources", default="")
     ap.add_argument("--pitches", default="", help="virtual camera pitches (deg), default the options'")
+    ap.add_argument("--refine-method", default=RefineOptions.method, choices=REFINE_METHODS,
+                    help="refinement of clouds with colour or intensity (geometry-only clouds: pooled views)")
     args = ap.parse_args()
     kw = {"pitches_deg": tuple(float(p) for p in args.pitches.split(","))} if args.pitches else {}
-    opts = RegisterOptions(initial=InitialGuessOptions(matcher=args.matcher, **kw))
+    opts = RegisterOptions(initial=InitialGuessOptions(matcher=args.matcher, **kw),
+                           refine=RefineOptions(method=args.refine_method))
     groups = synth(args, opts) if args.what == "synth" else real(args, opts)
     header()
     for label, rows in groups.items():

@@ -5,15 +5,19 @@
     python benchmarks/bench_refine.py --method photometric --real hku-mlcc,pjlab-sensorscalib
     python benchmarks/bench_refine.py --method views --real hku-mlcc
     python benchmarks/bench_refine.py --method edges --size 1280x1024 --points 3000000 --samples 5000
+    python benchmarks/bench_refine.py --method edges --baseline  # also stop 12's line features, same process
 
 Four scenes (intersection 2, straight-road 1, campus 1, plaza 2; 1280x720, 1 M points);
 the offset's direction is random with the scene's seed. With --real, the real cases of
 those sources instead, each started 1 deg / 0.2 m off its ground truth (the issue's
-protocol): does the refinement move back towards it? Prints each run and the means.
+protocol): does the refinement move back towards it? Prints each run and the means. With
+--baseline (edges), every run is repeated right after with stop 12's line features (one coarse-to-fine
+schedule, nearest edges of any direction and polarity) and the two times' median ratio is printed.
 """
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import time
 
 import numpy as np
@@ -21,6 +25,7 @@ import numpy as np
 from roadreg.io.images import to_gray_float
 from roadreg.refine import REFINE_METHODS, RefineOptions, refine
 from roadreg.render import Renderer
+from roadreg.render.values import resolve_appearance
 from roadreg.synth import SynthOptions, generate_scene
 
 from realcases import real_cases
@@ -28,12 +33,20 @@ from realcases import real_cases
 SCENES = (("intersection", 2), ("straight-road", 1), ("campus", 1), ("plaza", 2))
 
 
-def run(renderer, camera, photo, init, truth, opts, label: str, start: str) -> tuple[float, float]:
+BASELINE = {"levels": ((0.25, 6.0), (0.5, 5.0), (1.0, 4.0), (1.0, 2.5)), "coarse_starts": (),
+            "direction_bins": 1, "edge_polarity": False}  # the line features of stop 12
+
+
+def run(renderer, camera, photo, init, truth, opts, label: str, start: str, times: list | None = None
+        ) -> tuple[float, float]:
     t0 = time.perf_counter()
     r = refine(renderer, camera, photo, init, opts)
+    elapsed = time.perf_counter() - t0
+    if times is not None:
+        times.append(elapsed)
     e = (r.pose.rotation_error_deg(truth), r.pose.centre_error_m(truth)) if r.success else (np.nan, np.nan)
     print(f"| {label} | {start} | {init.rotation_error_deg(truth):.2f} deg {init.centre_error_m(truth):.2f} m | "
-          f"{e[0]:.3f} deg {e[1]:.3f} m | {r.rms_px:.2f} | {time.perf_counter() - t0:.1f} |", flush=True)
+          f"{e[0]:.3f} deg {e[1]:.3f} m | {r.rms_px:.2f} | {elapsed:.1f} |", flush=True)
     return e
 
 
@@ -46,11 +59,14 @@ def main() -> None:
     ap.add_argument("--points", type=int, default=1_000_000, help="synthetic survey points")
     ap.add_argument("--samples", type=int, default=0, help="3D samples (edges: max_samples; photometric: "
                     "photometric_samples); 0: the options' default")
+    ap.add_argument("--baseline", action="store_true", help="edges: also run stop 12's line features")
     args = ap.parse_args()
     kw = {}
     if args.samples:
         kw = {"max_samples" if args.method == "edges" else "photometric_samples": args.samples}
     opts = RefineOptions(method=args.method, **kw)
+    base = dataclasses.replace(opts, **BASELINE) if args.baseline and args.method == "edges" else None
+    times, base_times, base_errors = [], [], []
     width, height = (int(v) for v in args.size.split("x"))
     errors = []
     if args.real:
@@ -58,7 +74,14 @@ def main() -> None:
             d = np.random.default_rng(i).normal(size=6)
             d[:3] *= 0.2 / np.linalg.norm(d[:3])
             d[3:] *= np.radians(1.0) / np.linalg.norm(d[3:])
-            errors.append(run(rc.renderer, rc.camera, rc.photo, rc.truth.perturbed(d), rc.truth, opts, rc.case["id"], "1 deg 0.2 m"))
+            init = rc.truth.perturbed(d)
+            # as registration refines them: clouds without colour or intensity with the options for shaded views
+            shaded = resolve_appearance(rc.renderer.cloud, opts.render.appearance) not in ("rgb", "intensity")
+            for o, errs, ts, label in ((opts, errors, times, rc.case["id"]),
+                                       (base, base_errors, base_times, rc.case["id"] + " (stop 12)")):
+                if o is not None:
+                    o = o.for_shaded_views(o.method) if shaded else o
+                    errs.append(run(rc.renderer, rc.camera, rc.photo, init, rc.truth, o, label, "1 deg 0.2 m", ts))
     for preset, seed in ([] if args.real else SCENES):
         s = generate_scene(preset, seed, SynthOptions(width=width, height=height, points=args.points))
         renderer = Renderer(s.cloud, device=args.device)
@@ -71,10 +94,18 @@ def main() -> None:
                 d[:3] *= 0.5 / np.linalg.norm(d[:3])
                 d[3:] *= np.radians(1.0) / np.linalg.norm(d[3:])
                 init = s.pose.perturbed(d)
-            errors.append(run(renderer, s.camera, photo, init, s.pose, opts, f"{preset} {seed}", start))
-    e = np.array(errors)
-    print(f"{args.method}: mean {np.nanmean(e[:, 0]):.3f} deg, {np.nanmean(e[:, 1]):.3f} m; "
-          f"median {np.nanmedian(e[:, 0]):.3f} deg, {np.nanmedian(e[:, 1]):.3f} m")
+            errors.append(run(renderer, s.camera, photo, init, s.pose, opts, f"{preset} {seed}", start, times))
+            if base is not None:
+                base_errors.append(run(renderer, s.camera, photo, init, s.pose, base, f"{preset} {seed} (stop 12)",
+                                       start, base_times))
+    for label, errs in ((args.method, errors), ("stop 12", base_errors)):
+        if errs:
+            e = np.array(errs)
+            print(f"{label}: mean {np.nanmean(e[:, 0]):.3f} deg, {np.nanmean(e[:, 1]):.3f} m; "
+                  f"median {np.nanmedian(e[:, 0]):.3f} deg, {np.nanmedian(e[:, 1]):.3f} m")
+    if base_times:
+        print(f"time: median {np.median(times):.1f} s against {np.median(base_times):.1f} s "
+              f"({np.median(np.array(times) / np.array(base_times)):.2f}x, median of the per-run ratios)")
 
 
 if __name__ == "__main__":

@@ -111,19 +111,23 @@ def demo(out: str, device: str | None) -> None:
     sys.exit(EXIT_OK if s["success"] else EXIT_FAILED)
 
 
-def register_options(crop_radius: float, matcher: str, up: str, no_refine: bool, seed: int):
+def register_options(crop_radius: float, matcher: str, up: str, no_refine: bool, seed: int, refine_method: str,
+                     edges: str, edge_model: str | None):
     from roadreg.initial import InitialGuessOptions
     from roadreg.pipeline import RegisterOptions
     from roadreg.refine import RefineOptions
 
     return RegisterOptions(crop_radius_m=crop_radius if crop_radius > 0 else None,
                            initial=InitialGuessOptions(matcher=matcher, up=up, seed=seed),
-                           refine=RefineOptions(seed=seed), do_refine=not no_refine)
+                           refine=RefineOptions(method=refine_method, edges=edges, edge_model=edge_model, seed=seed),
+                           do_refine=not no_refine)
 
 
 def registration_options(f):
     """Options shared by register and batch."""
+    from roadreg.edges import EDGE_METHODS
     from roadreg.match import MATCHERS
+    from roadreg.refine import REFINE_METHODS, RefineOptions
 
     for opt in reversed([
         click.option("--crop-radius", type=float, default=300.0, show_default=True,
@@ -133,6 +137,13 @@ def registration_options(f):
         click.option("--up", type=click.Choice(["z", "detect"]), default="z", show_default=True,
                      help="World up axis: +z, or detected from the ground around the position."),
         click.option("--no-refine", is_flag=True, help="Stop after the initial guess."),
+        click.option("--refine-method", type=click.Choice(REFINE_METHODS), default=RefineOptions.method,
+                     show_default=True, help="Refinement of clouds with colour or intensity (geometry-only clouds: "
+                     "pooled views)."),
+        click.option("--edges", type=click.Choice(EDGE_METHODS), default=RefineOptions.edges, show_default=True,
+                     help="Edge extractor of the edges refinement (onnx: the network at --edge-model)."),
+        click.option("--edge-model", type=click.Path(dir_okay=False),
+                     help="ONNX edge network for --edges onnx: image (1,3,H,W) RGB 0-255 -> edge (1,1,H,W) in [0,1]."),
         click.option("--seed", default=0, show_default=True, type=int,
                      help="Seed of the random sample subsets and robust fits: same seed, same result."),
         device_option,
@@ -149,13 +160,14 @@ def registration_options(f):
 @click.option("--init-pose", type=click.Path(dir_okay=False), help="Start from this pose file: no initial guess.")
 @click.option("--out", required=True, type=click.Path(file_okay=False), help="Output folder.")
 @registration_options
-def register(image, cloud, camera, position, init_pose, out, crop_radius, matcher, up, no_refine, seed, device) -> None:
+def register(image, cloud, camera, position, init_pose, out, crop_radius, matcher, up, no_refine, refine_method, edges,
+             edge_model, seed, device) -> None:
     """Find the camera's pose in the cloud: DIR/result.json, overlay.png, compare.png. Exit 1 if not registered."""
     from roadreg.pipeline import parse_position, register_files
 
     pos = parse_position(position) if position is not None else None
-    run = register_files(image, cloud, camera, pos, out, register_options(crop_radius, matcher, up, no_refine, seed),
-                         device, init_pose)
+    opts = register_options(crop_radius, matcher, up, no_refine, seed, refine_method, edges, edge_model)
+    run = register_files(image, cloud, camera, pos, out, opts, device, init_pose)
     r = run.result
     if r["success"]:
         c = r["camera_centre"]
@@ -175,14 +187,15 @@ def register(image, cloud, camera, position, init_pose, out, crop_radius, matche
 @click.option("--out", required=True, type=click.Path(file_okay=False), help="Output folder (one subfolder per camera).")
 @click.option("--force", is_flag=True, help="Register again cameras that have a result for the same inputs.")
 @registration_options
-def batch(manifest, out, force, crop_radius, matcher, up, no_refine, seed, device) -> None:
+def batch(manifest, out, force, crop_radius, matcher, up, no_refine, refine_method, edges, edge_model, seed,
+          device) -> None:
     """Register every camera of MANIFEST against its one cloud (read once); resumable. Exit 1 if any failed."""
     from roadreg.pipeline import read_manifest, run_batch
 
     n = len(read_manifest(manifest).jobs)
     with click.progressbar(length=n, label="registering", file=sys.stderr) as bar:
-        rows = run_batch(manifest, out, register_options(crop_radius, matcher, up, no_refine, seed), device, force,
-                         on_camera=lambda name, status: bar.update(1))
+        opts = register_options(crop_radius, matcher, up, no_refine, seed, refine_method, edges, edge_model)
+        rows = run_batch(manifest, out, opts, device, force, on_camera=lambda name, status: bar.update(1))
     width = max(len(r["name"]) for r in rows)
     for r in rows:
         click.echo(f"{r['name']:<{width}}  {r['status']:<14}  {r['reason'] or r['stage']}")

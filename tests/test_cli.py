@@ -103,3 +103,17 @@ def test_synth_bad_options_exit_2(tmp_path, args, message):
     result = CliRunner().invoke(cli, ["synth", "--out", str(tmp_path / "s"), *args])
     assert result.exit_code == 2
     assert message in result.output
+
+
+def test_register_names_a_bad_edge_model_before_reading_anything(tmp_path):
+    """--edges onnx needs --edge-model; a model that is not ONNX is named with the problem (exit 2)."""
+    base = ["register", "--image", str(tmp_path / "photo.png"), "--cloud", str(tmp_path / "c.laz"), "--camera",
+            str(tmp_path / "camera.json"), "--position", "1,2,3", "--out", str(tmp_path / "out"),
+            "--refine-method", "edges", "--edges", "onnx"]
+    r = CliRunner().invoke(cli, base)
+    assert r.exit_code == 2 and "needs edge_model" in r.output
+    junk = tmp_path / "boundaries.onnx"
+    junk.write_bytes(b"not a model")
+    r = CliRunner().invoke(cli, base + ["--edge-model", str(junk)])
+    assert r.exit_code == 2 and "boundaries.onnx: not a loadable ONNX model" in r.output
+    assert not (tmp_path / "out").exists()

@@ -116,7 +116,8 @@ def test_refine_converges_when_the_photo_shows_the_cloud_itself(self_scene, meth
 
 
 def test_edge_refinement_renders_once_per_scale(self_scene, monkeypatch):
-    """Levels at the scale of the one before keep the lifted 3D samples: a render per distinct scale."""
+    """Levels at the scale of the one before keep the lifted 3D samples: a render per distinct scale, plus one
+    per coarse start's end pose for the choice among them (the initial pose's coarse view is reused)."""
     s, renderer, photo = self_scene
     sizes = []
     real_render = renderer.render
@@ -126,11 +127,67 @@ def test_edge_refinement_renders_once_per_scale(self_scene, monkeypatch):
         return real_render(camera, pose, options)
 
     monkeypatch.setattr(renderer, "render", counting_render)
-    opts = RefineOptions(method="edges", levels=((0.5, 5.0), (1.0, 4.0), (1.0, 2.5), (1.0, 2.0)))
-    out = refine(renderer, s.camera, photo, s.pose.perturbed(np.r_[0.05, 0.0, 0.0, 0.0, np.radians(0.3), 0.0]), opts)
-    assert out.success, out.reason
-    assert sizes == [(480, 270), (960, 540)]
-    assert out.pose.rotation_error_deg(s.pose) < 0.1
+    levels = ((0.5, 5.0), (1.0, 4.0), (1.0, 2.5), (1.0, 2.0))
+    start = s.pose.perturbed(np.r_[0.05, 0.0, 0.0, 0.0, np.radians(0.3), 0.0])
+    for coarse, expected in (((), [(480, 270), (960, 540)]),
+                             ((((0.25, 6.0),),), [(240, 135), (240, 135), (480, 270), (960, 540)])):
+        sizes.clear()
+        out = refine(renderer, s.camera, photo, start, RefineOptions(method="edges", levels=levels,
+                                                                     coarse_starts=coarse))
+        assert out.success, out.reason
+        assert sizes == expected
+        assert out.pose.rotation_error_deg(s.pose) < 0.1
+
+
+def test_a_coarse_start_whose_view_is_less_alike_is_not_taken(self_scene, monkeypatch):
+    """A coarse start that ends 2 deg off (forced here) loses to the initial pose on the NCC at a quarter
+    scale, and the levels converge from there; started from that coarse end itself, they do not."""
+    import roadreg.refine.edges as edges
+
+    s, renderer, photo = self_scene
+    real_step = edges.solve_step
+
+    def misled_step(res, T, *args):
+        if res.camera.width == 240:  # the quarter scale: thrown 2 deg off in yaw
+            T_off = Pose(T).perturbed(np.r_[0.0, 0.0, 0.0, 0.0, np.radians(2.0), 0.0]).T_cam_from_world
+            return T_off, 2.0, 0.0
+        return real_step(res, T, *args)
+
+    monkeypatch.setattr(edges, "solve_step", misled_step)
+    start = s.pose.perturbed(np.r_[0.05, 0.0, 0.0, 0.0, np.radians(0.3), 0.0])
+    levels = ((0.5, 5.0), (1.0, 4.0), (1.0, 2.5))
+    out = refine(renderer, s.camera, photo, start, RefineOptions(method="edges", levels=levels, rounds=1,
+                                                                 coarse_starts=(((0.25, 6.0),),)))
+    assert out.success and out.pose.rotation_error_deg(s.pose) < 0.1  # measured 0.022 deg
+    misled = start.perturbed(np.r_[0.0, 0.0, 0.0, 0.0, np.radians(2.0), 0.0])
+    out = refine(renderer, s.camera, photo, misled, RefineOptions(method="edges", levels=levels, rounds=1,
+                                                                  coarse_starts=()))
+    assert not out.success or out.pose.rotation_error_deg(s.pose) > 0.5  # measured 2.48 deg
+
+
+def test_direction_bins_and_polarity_pick_the_edge_that_runs_like_the_sample():
+    """A sample at (55, 55) whose edge runs vertically: the nearest edge (a horizontal one, 3 px away) is not
+    its match, the vertical one 5 px away is; of two vertical edges, polarity picks the one of its sign."""
+    mask = np.zeros((120, 160), bool)
+    mask[52, 20:140] = True  # horizontal, 3 px from the sample
+    mask[10:110, 60] = True  # vertical, 5 px
+    sample, vertical = np.array([[55.0, 55.0]]), np.array([[1.0, 0.0]])
+    plain = EdgeField.from_mask(mask)
+    assert abs(plain.lookup(sample)[2][0] - 3.0) < 1e-6
+    binned = EdgeField.from_mask(mask, bins=12)
+    q0, n, dist, _ = binned.lookup(sample, vertical)
+    assert abs(dist[0] - 5.0) < 1e-6 and abs(abs(n[0, 0]) - 1.0) < 1e-6 and abs(q0[0, 0] - 60.0) < 1e-6
+
+    step = np.zeros((120, 160), np.float32)
+    step[:, 50:] = 1.0  # dark -> bright going right at u = 50 (gradient +u), bright -> dark at 64 (gradient -u)
+    step[:, 64:] = 0.0
+    edges = np.zeros((120, 160), bool)
+    edges[10:110, [50, 64]] = True
+    from roadreg.edges import edges_and_gradient
+    oriented = EdgeField.from_mask(edges, bins=12, gradient=edges_and_gradient(step)[1])
+    for normal, expected_u in (([1.0, 0.0], 50.0), ([-1.0, 0.0], 64.0)):
+        q0, n, dist, _ = oriented.lookup(np.array([[58.0, 55.0]]), np.array([normal]))
+        assert abs(q0[0, 0] - expected_u) < 1e-6 and n[0] @ normal > 0.99
 
 
 def test_photometric_refinement_lifts_the_finest_level_again_partway(self_scene, monkeypatch):
@@ -205,10 +262,28 @@ def test_refine_options_are_checked():
         RefineOptions(photometric_final_lifts=0)
     with pytest.raises(InputError, match="photometric_final_lifts"):
         RefineOptions(photometric_rounds=2, photometric_final_lifts=3)
+    with pytest.raises(InputError, match="coarse_starts"):
+        RefineOptions(coarse_starts=(((0.25, 6.0),), ()))
+    with pytest.raises(InputError, match="coarse_check_scale"):
+        RefineOptions(coarse_check_scale=0.0)
+    with pytest.raises(InputError, match="direction_bins"):
+        RefineOptions(direction_bins=0)
 
 
-@pytest.mark.parametrize("method", ["canny", "lsd"])
-def test_edge_extractors_find_a_square_on_any_exposure(method):
+def test_shaded_views_get_edges_without_polarity_or_the_ncc_choice():
+    """Headlight shading need not follow the photo's brightness, and shaded views score alike at the truth and
+    off it: the first coarse start runs as the first levels, with nothing chosen by NCC."""
+    opts = RefineOptions(coarse_starts=(((0.25, 6.0),), ((0.125, 8.0),)), levels=((1.0, 3.0),))
+    shaded = opts.for_shaded_views("edges")
+    assert shaded.method == "edges" and not shaded.edge_polarity and shaded.coarse_starts == ()
+    assert shaded.levels == ((0.25, 6.0), (1.0, 3.0))
+    assert opts.edge_polarity and opts.for_shaded_views("views").method == "views"
+
+
+@pytest.mark.parametrize("method,near_share", [("canny", 0.95), ("lsd", 0.95), ("hed", 0.9)])
+def test_edge_extractors_find_a_square_on_any_exposure(method, near_share):
+    """HED also draws a weaker ghost ridge 8 px outside the square's right side (its coarse side outputs; the
+    export tool checks the port against the wheel's Keras model): 94 % of its edge pixels lie on the square."""
     from roadreg.edges import edge_mask
 
     yy, xx = np.mgrid[0:120, 0:160]
@@ -218,7 +293,7 @@ def test_edge_extractors_find_a_square_on_any_exposure(method):
     for gain, offset in ((1.0, 0.0), (0.2, 0.6)):  # the same edges bright or dim: thresholds adapt
         m = edge_mask(square * gain + offset, method)
         near = (np.abs(yy - 30) <= 2) | (np.abs(yy - 89) <= 2) | (np.abs(xx - 40) <= 2) | (np.abs(xx - 119) <= 2)
-        assert m.sum() > 150 and np.mean(near[m]) > 0.95
+        assert m.sum() > 150 and np.mean(near[m]) > near_share
 
 
 def test_refinement_is_deterministic_for_a_seed(self_scene):
@@ -299,3 +374,19 @@ def test_refinements_at_once_in_two_threads_leave_the_blas_setting_as_it_was():
     assert b_left.is_set()
     assert seen == {"first, inside": {1}, "second, inside while the first runs": {1}}
     assert _blas_thread_counts() == before  # nothing left limited once both are done
+
+
+def test_a_bad_edge_network_file_is_named(tmp_path):
+    from roadreg.edges import edge_mask
+    from roadreg.errors import ModelError
+
+    gray = np.full((48, 64), 0.5, np.float32)
+    junk = tmp_path / "sam-boundary.onnx"
+    junk.write_bytes(b"not a model")
+    with pytest.raises(ModelError, match=r"sam-boundary\.onnx: not a loadable ONNX model"):
+        edge_mask(gray, "onnx", model=str(junk))
+    with pytest.raises(ModelError, match=r"missing\.onnx: model file not found"):
+        edge_mask(gray, "onnx", model=str(tmp_path / "missing.onnx"))
+    with pytest.raises(InputError, match="needs edge_model"):
+        RefineOptions(method="edges", edges="onnx")
+

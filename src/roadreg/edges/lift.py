@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from roadreg.edges.detect import edge_mask
+from roadreg.edges.detect import edges_and_gradient
 from roadreg.render import RenderResult
 from roadreg.render.fill import fill_holes
 
@@ -37,12 +37,15 @@ def crease_edges(normal: np.ndarray, valid: np.ndarray, angle_deg: float = 30.0)
     return out
 
 
-def view_edge_mask(view: RenderResult, method: str = "canny", geometric: bool = True) -> np.ndarray:
-    """Edge pixels of a rendered view: of its appearance and, with geometric=True, of its geometry."""
-    mask = edge_mask(fill_holes(view.gray, view.valid), method, valid=view.valid) & view.valid
+def view_edges(view: RenderResult, method: str = "canny", geometric: bool = True, model: str | None = None
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """Edge pixels (H, W) bool of a rendered view, of its appearance and, with geometric=True, of its geometry;
+    and the gradient (H, W, 2) of its appearance (edges_and_gradient, `model` for its onnx method)."""
+    mask, gradient = edges_and_gradient(fill_holes(view.gray, view.valid), method, valid=view.valid, model=model)
+    mask &= view.valid
     if geometric:
         mask |= depth_edges(view.depth, view.valid) | crease_edges(view.normal_cam, view.valid)
-    return mask
+    return mask, gradient
 
 
 def sample_edges(view: RenderResult, mask: np.ndarray, max_samples: int, cell_px: int = 3,

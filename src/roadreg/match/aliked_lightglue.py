@@ -18,7 +18,7 @@ import numpy as np
 
 from roadreg.errors import InputError
 from roadreg.match.base import Features, Matches
-from roadreg.match.onnx import load_session
+from roadreg.models import load_session
 
 MODELS = Path(str(resources.files("roadreg.data") / "models"))
 INPUT_W, INPUT_H = 640, 480  # the exported detector's fixed input size

@@ -15,7 +15,7 @@ import cv2
 import numpy as np
 
 from roadreg.match.base import Features, Matches, mutual_nearest
-from roadreg.match.onnx import load_session
+from roadreg.models import load_session
 from roadreg.sampling import sample_at
 
 MODEL = Path(str(resources.files("roadreg.data") / "models" / "xfeat.onnx"))

@@ -110,6 +110,8 @@ def run_batch(manifest_path: str | Path, out_dir: str | Path, options: RegisterO
 
     Bad files of one camera fail that camera (status "bad input") and the batch goes on."""
     opts = options or RegisterOptions()
+    if opts.do_refine:
+        opts.refine.load_models()
     manifest = read_manifest(manifest_path)
     out = Path(out_dir)
     done = {} if force else {j.name: r for j in manifest.jobs if (r := _done(out, j)) is not None}

@@ -68,6 +68,8 @@ def register_files(image: str | Path, cloud: str | Path, camera: str | Path, pos
     anything is written; a failed registration still writes result.json saying why."""
     opts = options or RegisterOptions()
     t0 = time.perf_counter()
+    if opts.do_refine:
+        opts.refine.load_models()
     cam = read_camera(camera)
     photo = load_photo(image, cam)
     start = read_pose(init_pose) if init_pose is not None else None

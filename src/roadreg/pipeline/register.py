@@ -8,7 +8,6 @@ own PnP, since shaded views score as low at the truth as off it.
 """
 from __future__ import annotations
 
-import dataclasses
 import logging
 import time
 from dataclasses import dataclass, field
@@ -112,7 +111,7 @@ def register(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, positio
     shaded = resolve_appearance(renderer.cloud, opts.refine.render.appearance) not in ("rgb", "intensity")
     refine_opts = opts.refine
     if shaded and opts.shaded_method is not None:
-        refine_opts = dataclasses.replace(opts.refine, method=opts.shaded_method)
+        refine_opts = opts.refine.for_shaded_views(opts.shaded_method)
     if opts.do_refine and shaded and stage == "initial" and opts.shaded_method is None:
         note = ("refinement skipped: the cloud has no colour or intensity (shaded_method None); the verified "
                 "initial pose is reported")

@@ -1,6 +1,7 @@
 """Options of the refinement (one frozen dataclass, a comment per field)."""
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 from roadreg.edges import EDGE_METHODS
@@ -16,21 +17,39 @@ REFINE_METHODS = ("photometric", "edges", "views")
 class RefineOptions:
     # photometric: the view's texture aligned with the photo (direct alignment); edges: point-to-line on photo
     # edges; views: one PnP on the matches of views rendered around the pose (roadreg.refine.views, for clouds
-    # without colour or intensity). Whole registration of the five textured presets (3 M points): photometric
-    # 0.026 deg / 0.011 m on average, edges 0.055-0.059 deg / 0.025-0.028 m (benchmarks/RESULTS.md, ablations)
+    # without colour or intensity). Whole registration of the five textured presets (3 M points, stop 13):
+    # photometric 0.029 deg / 0.016 m on average, edges 0.026 deg / 0.016 m; on the 1 M suite's intersection
+    # runs edges 0.057 deg against 0.025 (benchmarks/RESULTS.md)
     method: str = "photometric"
     # coarse to fine: (image scale, association radius in px at that scale); each new scale re-renders and
-    # re-lifts the edges (a level at the scale of the one before keeps its 3D samples and shrinks the radius);
-    # the coarse levels see few, strong edges, so nearest-edge association holds
-    levels: tuple[tuple[float, float], ...] = ((0.25, 6.0), (0.5, 5.0), (1.0, 4.0), (1.0, 2.5))
+    # re-lifts the edges (a level at the scale of the one before keeps its 3D samples and shrinks the radius)
+    levels: tuple[tuple[float, float], ...] = ((0.5, 5.0), (1.0, 4.0), (1.0, 2.5))
+    # before `levels`, each of these coarse starts runs from the initial pose; `levels` then start from the pose
+    # among their ends and the initial pose whose view resembles the photo most (local NCC at coarse_check_scale).
+    # One coarse schedule alone walked away: from the truth the quarter scale's survey shadows took campus 1
+    # 1.4 deg off; from 1 deg / 0.5 m straight-road 1 converged only after an eighth scale, campus 1 only with
+    # a 15 px radius at a quarter (benchmarks/RESULTS.md). () starts `levels` at the initial pose
+    coarse_starts: tuple[tuple[tuple[float, float], ...], ...] = (
+        ((0.25, 6.0),), ((0.125, 8.0), (0.25, 6.0)), ((0.25, 15.0), (0.25, 8.0)))
+    coarse_check_scale: float = 0.25
     rounds: int = 5  # re-associations per level at most (stops earlier when the pose stops moving)
     max_normal_angle_deg: float = 25.0  # a photo edge must run within this of the rendered edge's direction
-    min_straightness: float = 0.6  # and be locally straight (1: a clean line, 0: a blob)
+    # the photo's edges in this many direction bins: a sample takes the nearest edge that runs like it, not the
+    # nearest edge, which on paving joints and window grids often runs across it (1: one field, no bins)
+    direction_bins: int = 12
+    # edges from dark to bright and from bright to dark are told apart, which holds where view and photo share
+    # their appearance (registration turns it off for headlight-shaded views). From 1 deg / 0.5 m it brought
+    # intersection 2 from 2.2 to 0.009 deg and straight-road 1 from 1.4 to 0.050 deg (benchmarks/RESULTS.md)
+    edge_polarity: bool = True
+    min_straightness: float = 0.6  # a photo edge must be locally straight (1: a clean line, 0: a blob)
     max_samples: int = 5000  # 3D edge samples lifted from the rendered view
     loss: str = "cauchy"  # scipy least_squares robust loss
     f_scale_px: float = 1.0  # its soft inlier scale (px)
     inlier_px: float = 2.0  # residuals under this count as inliers in the report
-    edges: str = "canny"  # photo and view edge extractor (roadreg.edges)
+    # photo and view edge extractor (roadreg.edges): canny, lsd, hed (the shipped HED network) or onnx (the
+    # edge network at edge_model, same interface as HED's, e.g. a Segment-Anything boundary model)
+    edges: str = "canny"
+    edge_model: str | None = None
     geometric_edges: bool = False  # also depth steps and normal creases of the render (noisy on sparse renders)
     work_side: int = 1280  # refine at this longer image side at most (px)
     converged_deg: float = 0.002  # a round that moves the pose less than this (and converged_m) ends a stage
@@ -111,7 +130,30 @@ class RefineOptions:
                              f"{self.views_ransac_px}, {self.views_min_inliers}")
         if self.edges not in EDGE_METHODS:
             raise InputError(f"unknown edge extractor {self.edges!r}; expected one of {', '.join(EDGE_METHODS)}")
-        if not self.levels or any(not (0 < sc <= 1 and r > 0) for sc, r in self.levels):
-            raise InputError(f"levels must be (scale in (0, 1], radius > 0) pairs, got {self.levels}")
+        if self.edges == "onnx" and self.edge_model is None:
+            raise InputError("the onnx edge extractor needs edge_model, the path of its ONNX file")
+        for name, levels in (("levels", self.levels),) + tuple(("coarse_starts", c) for c in self.coarse_starts):
+            if not levels or any(not (0 < sc <= 1 and r > 0) for sc, r in levels):
+                raise InputError(f"{name} must be (scale in (0, 1], radius > 0) pairs, got {levels}")
+        if not 0 < self.coarse_check_scale <= 1:
+            raise InputError(f"coarse_check_scale must be in (0, 1], got {self.coarse_check_scale}")
+        if self.direction_bins < 1:
+            raise InputError(f"direction_bins must be >= 1, got {self.direction_bins}")
         if self.loss not in ("linear", "huber", "soft_l1", "cauchy", "arctan"):
             raise InputError(f"unknown loss {self.loss!r}")
+
+    def for_shaded_views(self, method: str) -> RefineOptions:
+        """These options for the headlight-shaded views of a cloud without colour or intensity, refined by
+        `method`: edges without polarity (shading need not follow the photo's brightness) and the first coarse
+        start alone, taken without the NCC choice (shaded views score alike at the truth and off it)."""
+        levels = self.coarse_starts[0] + self.levels if self.coarse_starts else self.levels
+        return dataclasses.replace(self, method=method, edge_polarity=False, coarse_starts=(), levels=levels)
+
+    def load_models(self) -> None:
+        """Load the edge network these options name (edges hed or onnx with method edges) once for the
+        process, so that a missing or broken file is reported (ModelError) before any other work."""
+        if self.method == "edges" and self.edges in ("hed", "onnx"):
+            from roadreg.edges.learned import edge_network
+
+            edge_network(self.edge_model if self.edges == "onnx" else None)
+

@@ -1,4 +1,4 @@
-"""Loading an ONNX model with onnxruntime, with errors that name the file and the problem."""
+"""Loading an ONNX model (data/models) with onnxruntime, with errors that name the file and the problem."""
 from __future__ import annotations
 
 from pathlib import Path
