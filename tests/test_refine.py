@@ -74,6 +74,12 @@ def test_edge_field_fits_lines_and_finds_nearest_edges():
     # the point (80, 60) lies 15 px below the line at u = 80 (v = 45): distance along the normal ~ 14.55
     assert abs(abs((np.array([80.0, 60.0]) - q0[0]) @ n[0]) - 15.0 / np.hypot(0.25, 1.0)) < 0.5
     assert dist[1] < 1.01 and np.isinf(dist[2])
+    # the normals at edge pixels alone (no distance transform) are the field's own
+    on_line = np.stack([u[::7], v[::7]], 1).astype(float)
+    from roadreg.edges import edge_normals
+    assert np.allclose(edge_normals(mask, on_line), field.lookup(on_line)[1])
+    with pytest.raises(ValueError, match="not edge pixels"):
+        edge_normals(mask, np.array([[5.0, 5.0]]))
 
 
 def test_residuals_object_agrees_with_the_twin(rng):

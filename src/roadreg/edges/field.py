@@ -44,36 +44,7 @@ class EdgeField:
         bin_width_deg of it; the bins overlap so that no direction falls between two.
         """
         h, w = mask.shape
-        m = mask.astype(np.float32)
-        v, u = np.mgrid[0:h, 0:w].astype(np.float32)
-        k = (window_px, window_px)
-        box = lambda a: cv2.boxFilter(a, -1, k, normalize=False, borderType=cv2.BORDER_CONSTANT)
-        n = box(m)
-        su, sv = box(m * u), box(m * v)
-        suu, svv, suv = box(m * u * u), box(m * v * v), box(m * u * v)
-        rows, cols = np.nonzero(mask)
-        cnt = n[rows, cols].astype(np.float64)
-        mu_u, mu_v = su[rows, cols] / cnt, sv[rows, cols] / cnt
-        cuu = suu[rows, cols] / cnt - mu_u**2
-        cvv = svv[rows, cols] / cnt - mu_v**2
-        cuv = suv[rows, cols] / cnt - mu_u * mu_v
-        # smallest eigenvector of [[cuu, cuv], [cuv, cvv]] is the line normal
-        half_tr = 0.5 * (cuu + cvv)
-        disc = np.sqrt(np.maximum(0.25 * (cuu - cvv) ** 2 + cuv**2, 0.0))
-        lam_small, lam_big = half_tr - disc, half_tr + disc
-        nu, nv = cuv, lam_small - cuu
-        flat = np.hypot(nu, nv) < 1e-9
-        nu = np.where(flat, lam_small - cvv, nu)
-        nv = np.where(flat, cuv, nv)
-        norm = np.hypot(nu, nv)
-        degenerate = norm < 1e-9
-        nu = np.where(degenerate, 1.0, nu / np.where(degenerate, 1.0, norm))
-        nv = np.where(degenerate, 0.0, nv / np.where(degenerate, 1.0, norm))
-        straight = np.where(lam_big > 0, 1.0 - lam_small / np.maximum(lam_big, 1e-12), 0.0)
-        normal = np.stack([nu, nv], 1)
-        if gradient is not None:
-            g = gradient[rows, cols].astype(np.float64)
-            normal *= np.where(np.einsum("ij,ij->i", normal, g) < 0, -1.0, 1.0)[:, None]
+        rows, cols, centroid, normal, straight = _fit_lines(mask, window_px, gradient)
         period = 180.0 if gradient is None else 360.0
         if bins == 1:
             members = [np.ones(rows.size, bool)]
@@ -83,8 +54,8 @@ class EdgeField:
         with ThreadPoolExecutor(max_workers=min(len(members), os.cpu_count() or 1)) as pool:  # OpenCV frees the GIL
             nearest = np.stack(list(pool.map(
                 lambda sel: _nearest_labels(rows[sel], cols[sel], np.flatnonzero(sel), (h, w)), members)))
-        return EdgeField(nearest, np.stack([cols, rows], 1).astype(np.float64), np.stack([mu_u, mu_v], 1),
-                         normal, np.clip(straight, 0.0, 1.0), gradient is not None)
+        return EdgeField(nearest, np.stack([cols, rows], 1).astype(np.float64), centroid, normal, straight,
+                         gradient is not None)
 
     def lookup(self, uv_px: np.ndarray, normal: np.ndarray | None = None
                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -109,6 +80,57 @@ class EdgeField:
         idx = np.maximum(idx, 0)
         dist = np.where(found, np.hypot(*(np.where(found[:, None], uv_px, 0.0) - self.pixel[idx]).T), np.inf)
         return self.point[idx], self.normal[idx], dist, self.straightness[idx]
+
+
+def edge_normals(mask: np.ndarray, uv_px: np.ndarray, window_px: int = 7, gradient: np.ndarray | None = None
+                 ) -> np.ndarray:
+    """(N, 2) unit normals of the lines fitted at the edge pixels uv_px (N, 2) of `mask` (H, W) bool, turned along
+    `gradient` when given: EdgeField's lines without its distance transforms."""
+    rows, cols, _, normal, _ = _fit_lines(mask, window_px, gradient)
+    index = np.full(mask.shape, -1, np.int64)
+    index[rows, cols] = np.arange(rows.size)
+    at = index[uv_px[:, 1].astype(np.int64), uv_px[:, 0].astype(np.int64)]
+    if np.any(at < 0):
+        raise ValueError("edge_normals: some pixels are not edge pixels of the mask")
+    return normal[at]
+
+
+def _fit_lines(mask: np.ndarray, window_px: int, gradient: np.ndarray | None
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Rows, cols of the edge pixels, and for each the centroid (u, v), unit normal and straightness in [0, 1] of
+    the edge pixels in the window_px x window_px window around it; normals along `gradient` when given."""
+    h, w = mask.shape
+    m = mask.astype(np.float32)
+    v, u = np.mgrid[0:h, 0:w].astype(np.float32)
+    k = (window_px, window_px)
+    box = lambda a: cv2.boxFilter(a, -1, k, normalize=False, borderType=cv2.BORDER_CONSTANT)
+    n = box(m)
+    su, sv = box(m * u), box(m * v)
+    suu, svv, suv = box(m * u * u), box(m * v * v), box(m * u * v)
+    rows, cols = np.nonzero(mask)
+    cnt = n[rows, cols].astype(np.float64)
+    mu_u, mu_v = su[rows, cols] / cnt, sv[rows, cols] / cnt
+    cuu = suu[rows, cols] / cnt - mu_u**2
+    cvv = svv[rows, cols] / cnt - mu_v**2
+    cuv = suv[rows, cols] / cnt - mu_u * mu_v
+    # smallest eigenvector of [[cuu, cuv], [cuv, cvv]] is the line normal
+    half_tr = 0.5 * (cuu + cvv)
+    disc = np.sqrt(np.maximum(0.25 * (cuu - cvv) ** 2 + cuv**2, 0.0))
+    lam_small, lam_big = half_tr - disc, half_tr + disc
+    nu, nv = cuv, lam_small - cuu
+    flat = np.hypot(nu, nv) < 1e-9
+    nu = np.where(flat, lam_small - cvv, nu)
+    nv = np.where(flat, cuv, nv)
+    norm = np.hypot(nu, nv)
+    degenerate = norm < 1e-9
+    nu = np.where(degenerate, 1.0, nu / np.where(degenerate, 1.0, norm))
+    nv = np.where(degenerate, 0.0, nv / np.where(degenerate, 1.0, norm))
+    straight = np.where(lam_big > 0, 1.0 - lam_small / np.maximum(lam_big, 1e-12), 0.0)
+    normal = np.stack([nu, nv], 1)
+    if gradient is not None:
+        g = gradient[rows, cols].astype(np.float64)
+        normal *= np.where(np.einsum("ij,ij->i", normal, g) < 0, -1.0, 1.0)[:, None]
+    return rows, cols, np.stack([mu_u, mu_v], 1), normal, np.clip(straight, 0.0, 1.0)
 
 
 def direction_deg(normal: np.ndarray, period_deg: float = 180.0) -> np.ndarray:

@@ -9,7 +9,7 @@ import cv2
 import numpy as np
 
 from roadreg.camera import Camera
-from roadreg.edges import EdgeField, edges_and_gradient, sample_edges, view_edges
+from roadreg.edges import EdgeField, edge_normals, edges_and_gradient, sample_edges, view_edges
 from roadreg.pose import Pose
 from roadreg.refine.geometry import sigmas, solve_step, working_view
 from roadreg.refine.options import RefineOptions
@@ -66,7 +66,7 @@ class _LineFeatures:
         view = self.view(scale, T)
         mask, gradient = view_edges(view, opts.edges, opts.geometric_edges, opts.edge_model)
         xyz, uv = sample_edges(view, mask, opts.max_samples, seed=opts.seed)
-        _, normal, _, _ = EdgeField.from_mask(mask, gradient=gradient if opts.edge_polarity else None).lookup(uv)
+        normal = edge_normals(mask, uv, gradient=gradient if opts.edge_polarity else None)
         cam = self.level(scale)[0]
         return EdgeResiduals(xyz, cam, Pose(T).centre_world, self.renderer.device), normal
 
