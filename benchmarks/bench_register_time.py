@@ -2,12 +2,14 @@
 at a time vs in threads (--compare views), the photometric refinement's two runs one after the other vs
 in two threads (--compare refine), the refinement on the BLAS library's own threads vs one (--compare blas),
 or the photometric schedule of stop 9 (10 solves a level, the finest lifted once) vs the current one (4 solves
-a coarse level, the finest lifted twice; --compare schedule: other poses, both errors).
+a coarse level, the finest lifted twice; --compare schedule: other poses, both errors), or on the CPU the
+renderer's per-pixel kernels in one launch vs in row bands on every core (--compare bands).
 
     python benchmarks/bench_register_time.py --device cuda --reps 3
     python benchmarks/bench_register_time.py --device cpu --presets campus --reps 2 --compare refine
     python benchmarks/bench_register_time.py --device cuda --reps 3 --compare blas
     python benchmarks/bench_register_time.py --device cuda --reps 3 --compare schedule
+    python benchmarks/bench_register_time.py --device cpu --presets campus,straight-road --compare bands
 
 Seed 1 of each preset at 1280x1024 against 3 M points (the issue's size), from the
 scene's rough position. Both variants run in the same process, alternating, after one
@@ -39,7 +41,7 @@ def main() -> None:
     ap.add_argument("--reps", type=int, default=2, help="runs of each variant per scene")
     ap.add_argument("--points", type=int, default=3_000_000)
     ap.add_argument("--size", default="1280x1024")
-    ap.add_argument("--compare", choices=("views", "refine", "blas", "schedule"), default="views")
+    ap.add_argument("--compare", choices=("views", "refine", "blas", "schedule", "bands"), default="views")
     args = ap.parse_args()
     device = resolve_device(args.device)
     width, height = (int(v) for v in args.size.split("x"))
@@ -47,7 +49,9 @@ def main() -> None:
     rows, warm = [], False
     for preset in args.presets.split(","):
         s = generate_scene(preset, 1, SynthOptions(width=width, height=height, points=args.points, device=device))
-        renderer = Renderer(s.cloud, device=device)
+        renderers = {name: Renderer(s.cloud, device=device, cpu_threads=threads)
+                     for name, (_, threads) in variants.items()}
+        renderer = next(iter(renderers.values()))
         photo = to_gray_float(s.image_bgr)
         if not warm:
             register(renderer, s.camera, photo, s.rough_position_world, RegisterOptions())
@@ -55,9 +59,9 @@ def main() -> None:
         times: dict[str, list[float]] = {name: [] for name in variants}
         poses, errors = {}, {}
         for _ in range(args.reps):
-            for name, opts in variants.items():
+            for name, (opts, _) in variants.items():
                 t0 = time.perf_counter()
-                reg = register(renderer, s.camera, photo, s.rough_position_world, opts)
+                reg = register(renderers[name], s.camera, photo, s.rough_position_world, opts)
                 times[name].append(time.perf_counter() - t0)
                 poses[name] = reg.pose.T_cam_from_world if reg.success else None
                 err = (f"{reg.pose.rotation_error_deg(s.pose):.3f} deg / {reg.pose.centre_error_m(s.pose):.3f} m"
@@ -78,21 +82,25 @@ def main() -> None:
     print("\n".join(rows))
 
 
-def _variants(compare: str) -> dict[str, RegisterOptions]:
+def _variants(compare: str) -> dict[str, tuple[RegisterOptions, int | None]]:
+    """Two variants by name: their options and the renderer's cpu_threads."""
     base = RegisterOptions()
+    if compare == "bands":
+        return {"one launch": (base, 1), "row bands": (base, None)}
     if compare == "views":
-        return {name: replace(base, initial=replace(base.initial, threads=threads))
+        opts = {name: replace(base, initial=replace(base.initial, threads=threads))
                 for name, threads in (("views one at a time", 1), ("views in threads", None))}
-    if compare == "blas":
-        return {name: replace(base, refine=replace(base.refine, blas_threads=n))
+    elif compare == "blas":
+        opts = {name: replace(base, refine=replace(base.refine, blas_threads=n))
                 for name, n in (("BLAS's own threads", None), ("one BLAS thread", 1))}
-    if compare == "schedule":
-        return {"stop 9 schedule": replace(base, refine=replace(base.refine, photometric_coarse_rounds=10,
+    elif compare == "schedule":
+        opts = {"stop 9 schedule": replace(base, refine=replace(base.refine, photometric_coarse_rounds=10,
                                                                  photometric_final_lifts=1)),
                 "current schedule": base}
-    return {name: replace(base, refine=replace(base.refine, parallel_runs=par))
-            for name, par in (("one after the other", False), ("two threads", True))}
-
+    else:
+        opts = {name: replace(base, refine=replace(base.refine, parallel_runs=par))
+                for name, par in (("one after the other", False), ("two threads", True))}
+    return {name: (o, None) for name, o in opts.items()}
 
 if __name__ == "__main__":
     main()

@@ -2,6 +2,7 @@
 
     python benchmarks/bench_render.py --device cuda --points 1e6,2e7,1e8 --sizes 1920x1080,3840x2160 --radii 1,2,3
     python benchmarks/bench_render.py --device cpu --points 1e6,3e6 --sizes 1280x1024 --radii 1,2,3 --reps 3
+    python benchmarks/bench_render.py --device cpu --points 3e6 --sizes 1280x1024 --radii 3 --cpu-threads 1
 
 Points are drawn in the view frustum as the reference's own benchmark draws them
 (depth 5-200 m). Each figure is the median over --runs runs of the mean of --reps
@@ -74,6 +75,8 @@ def main() -> None:
     ap.add_argument("--reference", type=Path, default=REFERENCE)
     ap.add_argument("--no-reference", action="store_true")
     ap.add_argument("--json", type=Path)
+    ap.add_argument("--cpu-threads", type=int, default=None,
+                    help="CPU: row bands of the per-pixel kernels on this many threads (default: every core; 1: one launch)")
     args = ap.parse_args()
 
     wp = init_warp()
@@ -85,7 +88,7 @@ def main() -> None:
     for n in (int(float(v)) for v in args.points.split(",")):
         pts, vals = frustum_points(n)
         cloud = PointCloud(np.zeros(3), pts, intensity=vals)
-        renderer = Renderer(cloud, device=device)
+        renderer = Renderer(cloud, device=device, cpu_threads=args.cpu_threads)
         ref_pts = ref_vals = None
         if ref is not None:
             ref_pts = wp.array(pts, dtype=wp.vec3, device=device)

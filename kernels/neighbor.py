@@ -23,9 +23,11 @@ MAX_RADIUS = 32  # the widest window served; the padded z-buffer image carries a
 
 
 @wp.kernel
-def window_min_rows(pixel_points: wp.array2d(dtype=wp.vec4), radius: int, out: wp.array2d(dtype=float)):
-    """Minimum camera depth over [x - r, x + r] of each row (NO_DEPTH where empty)."""
-    y, x = wp.tid()
+def window_min_rows(pixel_points: wp.array2d(dtype=wp.vec4), radius: int, out: wp.array2d(dtype=float), row0: int):
+    """Minimum camera depth over [x - r, x + r] of each row (NO_DEPTH where empty); the launch covers the
+    rows from row0, as for every per-pixel kernel here."""
+    band_y, x = wp.tid()
+    y = band_y + row0
     w = pixel_points.shape[1]
     best = float(NO_DEPTH)
     for dx in range(-radius, radius + 1):
@@ -38,9 +40,10 @@ def window_min_rows(pixel_points: wp.array2d(dtype=wp.vec4), radius: int, out: w
 
 
 @wp.kernel
-def window_min_cols(rows: wp.array2d(dtype=float), radius: int, out: wp.array2d(dtype=float)):
+def window_min_cols(rows: wp.array2d(dtype=float), radius: int, out: wp.array2d(dtype=float), row0: int):
     """Minimum over [y - r, y + r] of the row minima: the (2r+1)^2 window minimum."""
-    y, x = wp.tid()
+    band_y, x = wp.tid()
+    y = band_y + row0
     h = rows.shape[0]
     best = float(NO_DEPTH)
     for dy in range(-radius, radius + 1):
@@ -57,11 +60,13 @@ def front_rows(
     xi: float,
     radius: int,
     out: wp.array2d(dtype=wp.int32),
+    row0: int,
 ):
     """Front-layer pixels in [x - r, x + r] of each row: occupied, and within xi of their own wide-window
     minimum depth. Counting only the front layer measures the density of the nearest surface, so a
     dense background seen through a sparse foreground does not shrink the radius."""
-    y, x = wp.tid()
+    band_y, x = wp.tid()
+    y = band_y + row0
     w = pixel_points.shape[1]
     n = int(0)
     for dx in range(-radius, radius + 1):
@@ -80,10 +85,12 @@ def adaptive_radius(
     target: float,
     min_radius: int,
     out: wp.array2d(dtype=wp.int32),
+    row0: int,
 ):
     """Per-pixel neighbour radius from the front-layer fill f of the (2R+1)^2 window (column sums of
     `front_rows`): the smallest r with (2r+1)^2 f >= target, clamped to [min_radius, R]."""
-    y, x = wp.tid()
+    band_y, x = wp.tid()
+    y = band_y + row0
     h = rows.shape[0]
     w = rows.shape[1]
     n = int(0)
@@ -553,9 +560,12 @@ def neighbor_render(
     radius: int,
     sp: ShadeParams,
     maps: PixelMaps,
+    row0: int,
 ):
-    """One radius everywhere; depth_min is the window minimum from the separable passes."""
-    y, x = wp.tid()
+    """One radius everywhere; depth_min is the window minimum from the separable passes. The launch covers
+    the rows from row0 (a band of the image or all of it)."""
+    band_y, x = wp.tid()
+    y = band_y + row0
     ray = rays[y, x]
     win = foreground(padded_points, y + pad, x + pad, radius, depth_min[y, x], sp, ray)
     shade_and_store(padded_points, y + pad, x + pad, pixel_index, y, x, radius, win, ray, sp, maps)
@@ -571,10 +581,13 @@ def neighbor_render_adaptive(
     max_radius: int,
     sp: ShadeParams,
     maps: PixelMaps,
+    row0: int,
 ):
     """Each pixel's radius from radius_map, grown by one while the window holds fewer than 3
-    foreground points (up to max_radius); the radius used is written back to radius_map."""
-    y, x = wp.tid()
+    foreground points (up to max_radius); the radius used is written back to radius_map. The launch
+    covers the rows from row0."""
+    band_y, x = wp.tid()
+    y = band_y + row0
     cy = y + pad
     cx = x + pad
     ray = rays[y, x]

@@ -4,13 +4,17 @@
 kernels of roadreg.kernels (z-buffer, window minimum, neighbor shading) and
 returns host maps; `render_many` re-renders many poses without re-uploading.
 One renderer may be used from several threads at once (each thread renders into its
-own device images).
+own device images). On Warp's CPU device, which runs a kernel on one thread, the
+per-pixel kernels run in row bands on every core (`Renderer(cpu_threads=...)`).
 """
 from __future__ import annotations
 
 import logging
+import os
 import threading
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Iterable, Iterator
 
 import numpy as np
@@ -38,6 +42,19 @@ SHADE_MODES = {"rgb": 0, "intensity": 0, "headlight": 1, "sky": 2, "depth": 3}
 RENDER_MODES = ("neighbor", "direct")
 WEIGHTS = ("paper", "image")
 FOREGROUNDS = ("plane", "depth")
+# Warp runs a CPU kernel on one thread; the neighbour kernels run in this many row bands per thread so that
+# the bands (sky rows are cheap, ground rows dear) keep every thread busy
+BANDS_PER_THREAD = 4
+
+
+def available_cores() -> int:
+    """The cores this process may run on."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+
+
+@lru_cache(maxsize=None)
+def _band_pool(threads: int) -> ThreadPoolExecutor:
+    return ThreadPoolExecutor(max_workers=threads, thread_name_prefix="roadreg-render")
 
 
 @dataclass(frozen=True)
@@ -149,11 +166,17 @@ class _Buffers:
 class Renderer:
     """Renders one cloud from many cameras and poses on one Warp device."""
 
-    def __init__(self, cloud: PointCloud, device: str | None = "auto", options: RenderOptions = RenderOptions()):
+    def __init__(self, cloud: PointCloud, device: str | None = "auto", options: RenderOptions = RenderOptions(),
+                 cpu_threads: int | None = None):
+        """cpu_threads: on Warp's CPU device the neighbour kernels run in row bands on this many threads at
+        once (None: every core this process may use; 1: one launch)."""
         if len(cloud) == 0:
             raise InputError("cannot render an empty cloud", cloud.source or None)
         self.wp = init_warp()
         self.device = resolve_device(device)
+        if cpu_threads is not None and cpu_threads < 1:
+            raise InputError(f"cpu_threads must be at least 1, got {cpu_threads}")
+        self.cpu_threads = 1 if self.device != "cpu" else (cpu_threads or available_cores())
         self.cloud = cloud
         self.options = options
         # (x, y, z, value) per point in Morton order (kernels.zbuffer), one array per value appearance ("rgb",
@@ -235,21 +258,18 @@ class Renderer:
         return wp.mat33(*R.astype(np.float32).reshape(-1)), wp.vec3(*t_local.astype(np.float32))
 
     def _window_min(self, buf: _Buffers, radius: int) -> None:
-        wp = self.wp
         shape = buf.keys.shape
-        wp.launch(kernel=window_min_rows, dim=shape, inputs=[buf.pixel_points, radius], outputs=[buf.rows], device=self.device)
-        wp.launch(kernel=window_min_cols, dim=shape, inputs=[buf.rows, radius], outputs=[buf.depth_min], device=self.device)
+        self._launch_rows(window_min_rows, shape, [buf.pixel_points, radius, buf.rows])
+        self._launch_rows(window_min_cols, shape, [buf.rows, radius, buf.depth_min])
 
     def _adaptive_radius(self, buf: _Buffers, opts: RenderOptions) -> None:
         """Per-pixel radius map from the local density of the nearest surface in the z-buffer."""
         shape = buf.keys.shape
         self._window_min(buf, int(opts.max_radius))
-        self.wp.launch(kernel=front_rows, dim=shape,
-                       inputs=[buf.pixel_points, buf.depth_min, float(opts.xi), int(opts.max_radius)],
-                       outputs=[buf.occupancy], device=self.device)
-        self.wp.launch(kernel=adaptive_radius, dim=shape,
-                       inputs=[buf.occupancy, int(opts.max_radius), float(opts.target_neighbours), int(opts.min_radius)],
-                       outputs=[buf.radius], device=self.device)
+        self._launch_rows(front_rows, shape,
+                          [buf.pixel_points, buf.depth_min, float(opts.xi), int(opts.max_radius), buf.occupancy])
+        self._launch_rows(adaptive_radius, shape, [buf.occupancy, int(opts.max_radius), float(opts.target_neighbours),
+                                                   int(opts.min_radius), buf.radius])
 
     def render_device(self, camera: Camera, pose: Pose, options: RenderOptions | None = None):
         """Launch the kernels; results stay in device buffers. Returns (buffers, rendered camera, radius)."""
@@ -285,9 +305,9 @@ class Renderer:
         if opts.radius is None:
             self._adaptive_radius(buf, opts)
             radius = -1
-            wp.launch(kernel=neighbor_render_adaptive, dim=shape,
-                      inputs=[buf.padded_points, MAX_RADIUS, buf.pixel_index, buf.radius, rays, int(opts.max_radius),
-                              sp, buf.maps], block_dim=SIMT_BLOCK, device=self.device)
+            self._launch_rows(neighbor_render_adaptive, shape,
+                              [buf.padded_points, MAX_RADIUS, buf.pixel_index, buf.radius, rays, int(opts.max_radius),
+                               sp, buf.maps])
         else:
             radius = int(opts.radius)
             if self.use_tiled and radius <= TILE_RADIUS:
@@ -297,10 +317,26 @@ class Renderer:
                                 block_dim=BLOCK_THREADS, device=self.device)
             else:
                 self._window_min(buf, radius)
-                wp.launch(kernel=neighbor_render, dim=shape,
-                          inputs=[buf.padded_points, MAX_RADIUS, buf.pixel_index, buf.depth_min, rays, radius, sp,
-                                  buf.maps], block_dim=SIMT_BLOCK, device=self.device)
+                self._launch_rows(neighbor_render, shape,
+                                  [buf.padded_points, MAX_RADIUS, buf.pixel_index, buf.depth_min, rays, radius, sp,
+                                   buf.maps])
         return buf, cam, radius
+
+    def _launch_rows(self, kernel, shape: tuple[int, int], inputs: list) -> None:
+        """Launch a per-pixel kernel whose last input is its first row: at once on CUDA, in row bands on
+        self.cpu_threads threads on the CPU (Warp's CPU launches release the GIL and write disjoint pixels)."""
+        wp = self.wp
+        height, width = shape
+        bands = min(height, self.cpu_threads * BANDS_PER_THREAD) if self.cpu_threads > 1 else 1
+        if bands == 1:
+            wp.launch(kernel=kernel, dim=shape, inputs=[*inputs, 0], block_dim=SIMT_BLOCK, device=self.device)
+            return
+        rows = np.linspace(0, height, bands + 1).astype(int)
+        pool = _band_pool(self.cpu_threads)
+        futures = [pool.submit(wp.launch, kernel=kernel, dim=(int(b - a), width), inputs=[*inputs, int(a)],
+                               device=self.device) for a, b in zip(rows[:-1], rows[1:])]
+        for future in futures:
+            future.result()
 
     def _depth_shade_direct(self, buf: _Buffers, depth_ref: float) -> None:
         depth = buf.depth.numpy()
