@@ -53,7 +53,8 @@ def available_cores() -> int:
 
 
 @lru_cache(maxsize=None)
-def _band_pool(threads: int) -> ThreadPoolExecutor:
+def _band_pool(pid: int, threads: int) -> ThreadPoolExecutor:
+    """The band threads of this process (keyed by pid: a forked child does not inherit its parent's threads)."""
     return ThreadPoolExecutor(max_workers=threads, thread_name_prefix="roadreg-render")
 
 
@@ -332,7 +333,7 @@ class Renderer:
             wp.launch(kernel=kernel, dim=shape, inputs=[*inputs, 0], block_dim=SIMT_BLOCK, device=self.device)
             return
         rows = np.linspace(0, height, bands + 1).astype(int)
-        pool = _band_pool(self.cpu_threads)
+        pool = _band_pool(os.getpid(), self.cpu_threads)
         futures = [pool.submit(wp.launch, kernel=kernel, dim=(int(b - a), width), inputs=[*inputs, int(a)],
                                device=self.device) for a, b in zip(rows[:-1], rows[1:])]
         for future in futures:
