@@ -49,8 +49,9 @@ def main() -> None:
     rows, warm = [], False
     for preset in args.presets.split(","):
         s = generate_scene(preset, 1, SynthOptions(width=width, height=height, points=args.points, device=device))
-        renderers = {name: Renderer(s.cloud, device=device, cpu_threads=threads)
-                     for name, (_, threads) in variants.items()}
+        by_threads = {threads: Renderer(s.cloud, device=device, cpu_threads=threads)
+                      for threads in {threads for _, threads in variants.values()}}
+        renderers = {name: by_threads[threads] for name, (_, threads) in variants.items()}
         renderer = next(iter(renderers.values()))
         photo = to_gray_float(s.image_bgr)
         if not warm:
@@ -84,23 +85,26 @@ def main() -> None:
 
 def _variants(compare: str) -> dict[str, tuple[RegisterOptions, int | None]]:
     """Two variants by name: their options and the renderer's cpu_threads."""
-    base = RegisterOptions()
     if compare == "bands":
-        return {"one launch": (base, 1), "row bands": (base, None)}
+        return {"one launch": (RegisterOptions(), 1), "row bands": (RegisterOptions(), None)}
+    return {name: (opts, None) for name, opts in _option_variants(compare).items()}
+
+
+def _option_variants(compare: str) -> dict[str, RegisterOptions]:
+    base = RegisterOptions()
     if compare == "views":
-        opts = {name: replace(base, initial=replace(base.initial, threads=threads))
+        return {name: replace(base, initial=replace(base.initial, threads=threads))
                 for name, threads in (("views one at a time", 1), ("views in threads", None))}
-    elif compare == "blas":
-        opts = {name: replace(base, refine=replace(base.refine, blas_threads=n))
+    if compare == "blas":
+        return {name: replace(base, refine=replace(base.refine, blas_threads=n))
                 for name, n in (("BLAS's own threads", None), ("one BLAS thread", 1))}
-    elif compare == "schedule":
-        opts = {"stop 9 schedule": replace(base, refine=replace(base.refine, photometric_coarse_rounds=10,
+    if compare == "schedule":
+        return {"stop 9 schedule": replace(base, refine=replace(base.refine, photometric_coarse_rounds=10,
                                                                  photometric_final_lifts=1)),
                 "current schedule": base}
-    else:
-        opts = {name: replace(base, refine=replace(base.refine, parallel_runs=par))
-                for name, par in (("one after the other", False), ("two threads", True))}
-    return {name: (o, None) for name, o in opts.items()}
+    return {name: replace(base, refine=replace(base.refine, parallel_runs=par))
+            for name, par in (("one after the other", False), ("two threads", True))}
+
 
 if __name__ == "__main__":
     main()

@@ -47,11 +47,6 @@ FOREGROUNDS = ("plane", "depth")
 BANDS_PER_THREAD = 4
 
 
-def available_cores() -> int:
-    """The cores this process may run on."""
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
-
-
 @lru_cache(maxsize=None)
 def _band_pool(pid: int, threads: int) -> ThreadPoolExecutor:
     """The band threads of this process (keyed by pid: a forked child does not inherit its parent's threads)."""
@@ -170,14 +165,14 @@ class Renderer:
     def __init__(self, cloud: PointCloud, device: str | None = "auto", options: RenderOptions = RenderOptions(),
                  cpu_threads: int | None = None):
         """cpu_threads: on Warp's CPU device the neighbour kernels run in row bands on this many threads at
-        once (None: every core this process may use; 1: one launch)."""
+        once (None: every core; 1: one launch)."""
         if len(cloud) == 0:
             raise InputError("cannot render an empty cloud", cloud.source or None)
         self.wp = init_warp()
         self.device = resolve_device(device)
         if cpu_threads is not None and cpu_threads < 1:
             raise InputError(f"cpu_threads must be at least 1, got {cpu_threads}")
-        self.cpu_threads = 1 if self.device != "cpu" else (cpu_threads or available_cores())
+        self.cpu_threads = 1 if self.device != "cpu" else (cpu_threads or os.cpu_count() or 1)
         self.cloud = cloud
         self.options = options
         # (x, y, z, value) per point in Morton order (kernels.zbuffer), one array per value appearance ("rgb",
