@@ -34,3 +34,41 @@ def plane_cloud(rng, distance: float, half: float, spacing: float, origin=(50000
 def facing_pose(origin=(500000.0, 4000000.0, 100.0)) -> Pose:
     """Camera at `origin` looking along world +x, upright (world z up)."""
     return Pose.from_heading(np.asarray(origin, dtype=np.float64), 0.0, 0.0, 0.0)
+
+
+BOX_MIN = np.array([8.0, -0.5, 0.0])  # metres from the origin: a 1 x 1 x 1.2 m box on level ground
+BOX_MAX = np.array([9.0, 0.5, 1.2])
+
+
+def box_on_ground_cloud(rng, origin=(500000.0, 4000000.0, 100.0)) -> PointCloud:
+    """A box (BOX_MIN..BOX_MAX from `origin`; its front face and top, 1.5 cm spacing) standing on ground that
+    spans 2-20 m along world +x (4 cm spacing), one intensity everywhere: only its geometry has edges."""
+    def jittered(a0, a1, b0, b1, spacing):
+        a, b = np.meshgrid(np.arange(a0, a1, spacing), np.arange(b0, b1, spacing))
+        jitter = rng.uniform(-0.3, 0.3, (2, a.size)) * spacing
+        return a.ravel() + jitter[0], b.ravel() + jitter[1]
+
+    gx, gy = jittered(2.0, 20.0, -8.0, 8.0, 0.04)
+    ground = np.stack([gx, gy, np.zeros_like(gx)], 1)
+    ground = ground[~np.all((ground >= BOX_MIN - 0.01) & (ground <= BOX_MAX + 0.01), axis=1)]
+    fy, fz = jittered(BOX_MIN[1], BOX_MAX[1], BOX_MIN[2], BOX_MAX[2], 0.015)
+    front = np.stack([np.full_like(fy, BOX_MIN[0]), fy, fz], 1)
+    tx, ty = jittered(BOX_MIN[0], BOX_MAX[0], BOX_MIN[1], BOX_MAX[1], 0.015)
+    top = np.stack([tx, ty, np.full_like(tx, BOX_MAX[2])], 1)
+    xyz = np.concatenate([ground, front, top]) + np.asarray(origin)
+    return PointCloud.from_world(xyz, intensity=np.full(len(xyz), 0.5, np.float32))
+
+
+def distance_to_box_outline(xyz: np.ndarray) -> np.ndarray:
+    """(N,) distance (m) of points (N, 3), relative to the origin, to the nearest edge of the box's front face
+    and top, the edges a camera in front of it and above it can see."""
+    (x0, y0, z0), (x1, y1, z1) = BOX_MIN, BOX_MAX
+    corners = [((x0, y0, z1), (x0, y1, z1)), ((x1, y0, z1), (x1, y1, z1)), ((x0, y0, z1), (x1, y0, z1)),
+               ((x0, y1, z1), (x1, y1, z1)), ((x0, y0, z0), (x0, y1, z0)), ((x0, y0, z0), (x0, y0, z1)),
+               ((x0, y1, z0), (x0, y1, z1))]
+    out = np.full(len(xyz), np.inf)
+    for a, b in corners:
+        a, b = np.asarray(a), np.asarray(b)
+        t = np.clip((xyz - a) @ (b - a) / ((b - a) @ (b - a)), 0.0, 1.0)
+        out = np.minimum(out, np.linalg.norm(xyz - (a + t[:, None] * (b - a)), axis=1))
+    return out

@@ -50,7 +50,9 @@ class RefineOptions:
     # edge network at edge_model, same interface as HED's, e.g. a Segment-Anything boundary model)
     edges: str = "canny"
     edge_model: str | None = None
-    geometric_edges: bool = False  # also depth steps and normal creases of the render (noisy on sparse renders)
+    # also the render's occluding edges and creases (roadreg.edges.lift); off: on hku-mlcc's geometry-only views they
+    # brought back 5 of 8 poses from 1 deg / 0.2 m against 4 without (benchmarks/RESULTS.md, stop 15)
+    geometric_edges: bool = False
     work_side: int = 1280  # refine at this longer image side at most (px)
     converged_deg: float = 0.002  # a round that moves the pose less than this (and converged_m) ends a stage
     converged_m: float = 0.001
