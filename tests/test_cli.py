@@ -82,6 +82,10 @@ def test_render_writes_png_and_npz(tmp_path, rng):
     missing = [str(tmp_path / "missing.json") if a.endswith("camera.json") else a for a in args]
     bad = CliRunner().invoke(cli, missing)
     assert bad.exit_code == 2 and "missing.json: no such file" in bad.output
+    unknown = [str(tmp_path / "v.unknown") if a.endswith("v.png") else a for a in args]
+    bad = CliRunner().invoke(cli, unknown)
+    assert bad.exit_code == 2 and "v.unknown: OpenCV could not write an image with extension '.unknown'" in bad.output
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["c.laz", "camera.json", "m.npz", "pose.json", "v.png"]
 
 
 def test_synth_writes_the_scene_folder(tmp_path):
@@ -98,11 +102,20 @@ def test_synth_writes_the_scene_folder(tmp_path):
 @pytest.mark.parametrize("args, message", [
     (["--preset", "highway"], "unknown preset 'highway'"),
     (["--preset", "plaza", "--size", "9000x100"], "photo size"),
+    (["--preset", "plaza", "--size", "1280"], "expected WxH, e.g. 1280x720, got '1280'"),
 ])
 def test_synth_bad_options_exit_2(tmp_path, args, message):
     result = CliRunner().invoke(cli, ["synth", "--out", str(tmp_path / "s"), *args])
     assert result.exit_code == 2
     assert message in result.output
+
+
+@pytest.mark.parametrize("pixel", ["640;360", "640", "u,v"])
+def test_locate_names_a_bad_pixel_before_reading_anything(tmp_path, pixel):
+    r = CliRunner().invoke(cli, ["locate", "--result", str(tmp_path / "result.json"), "--cloud", str(tmp_path / "c.laz"),
+                                 "--camera", str(tmp_path / "camera.json"), "--pixel", "10,20", "--pixel", pixel])
+    assert r.exit_code == 2
+    assert f"expected U,V, got '{pixel}'" in r.output
 
 
 def test_register_names_a_bad_edge_model_before_reading_anything(tmp_path):

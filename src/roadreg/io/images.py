@@ -22,12 +22,23 @@ def read_image(path: str | Path, gray: bool = False) -> np.ndarray:
     return image
 
 
+def check_image_path(path: str | Path) -> None:
+    """InputError unless OpenCV has a writer for the extension of `path`: checked before any work."""
+    if not cv2.haveImageWriter(str(path)):
+        raise InputError(f"OpenCV could not write an image with extension {Path(path).suffix!r}", path)
+
+
 def write_image(path: str | Path, image: np.ndarray) -> None:
     """Write an image (format by extension), atomically."""
     path = Path(path)
+    check_image_path(path)
     with atomic_path(path) as tmp:
-        if not cv2.imwrite(str(tmp), image):
-            raise InputError(f"OpenCV could not write an image with extension {path.suffix!r}", path)
+        try:
+            written = cv2.imwrite(str(tmp), image)
+        except cv2.error:  # an image the format cannot hold (e.g. 16 bits as JPEG)
+            written = False
+        if not written:
+            raise InputError(f"OpenCV could not write this {image.dtype} image as {path.suffix!r}", path)
 
 
 def to_gray_float(image: np.ndarray) -> np.ndarray:

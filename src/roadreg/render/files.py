@@ -8,7 +8,7 @@ import numpy as np
 
 from roadreg.io import read_camera, read_cloud, read_pose
 from roadreg.io.atomic import write_bytes
-from roadreg.io.images import write_image
+from roadreg.io.images import check_image_path, write_image
 from roadreg.render.renderer import RenderOptions, Renderer, RenderResult
 
 
@@ -23,6 +23,7 @@ def render_files(
     crop_radius: float | None = None,
 ) -> RenderResult:
     """Render the cloud at the pose; with crop_radius, only points within it of the camera centre are read."""
+    check_image_path(out_png)
     camera = read_camera(camera_path)
     pose = read_pose(pose_path)
     centre = tuple(pose.centre_world) if crop_radius is not None else None
