@@ -108,7 +108,8 @@ class RenderResult:
     camera: the camera rendered (scaled when options.scale != 1).
     gray: (H, W) float32 in [0, 1]; depth: (H, W) float32 camera z (m);
     xyz_world: (H, W, 3) float64 world point seen through each pixel;
-    normal_cam: (H, W, 3) float32 surface normal in the camera frame, facing the camera;
+    normal_cam: (H, W, 3) float32 surface normal in the camera frame, facing the camera; where the window's points
+    define no plane, the reversed pixel ray (roadreg.edges.lift.fitted_normals tells them apart);
     source_index: (H, W) int64 index of the cloud point nearest to the pixel's 3D point;
     valid: (H, W) bool; radius: the neighbour radius used (-1: adaptive per pixel; 0: direct).
     """
