@@ -123,3 +123,16 @@ def test_failed_write_keeps_the_old_file(tmp_path, small, monkeypatch):
         write_cloud(path, small)
     assert path.read_bytes() == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["keep.laz"]  # no temporary left behind
+
+
+def test_outputs_that_cannot_be_written_are_named(tmp_path, small):
+    from roadreg.io.atomic import write_text
+
+    (tmp_path / "notes.txt").write_text("kept")
+    with pytest.raises(InputError, match=r"notes.txt: is a file, not a folder"):
+        write_text(tmp_path / "notes.txt" / "sub" / "result.json", "{}")
+    (tmp_path / "out.laz").mkdir()
+    with pytest.raises(InputError, match=r"out.laz: could not write: Is a directory"):
+        write_cloud(tmp_path / "out.laz", small)  # a folder where the file should go
+    assert (tmp_path / "notes.txt").read_text() == "kept" and (tmp_path / "out.laz").is_dir()
+    assert sorted(p.name for p in tmp_path.rglob("*")) == ["notes.txt", "out.laz"]  # no temporary left behind

@@ -130,3 +130,17 @@ def test_register_names_a_bad_edge_model_before_reading_anything(tmp_path):
     r = CliRunner().invoke(cli, base + ["--edge-model", str(junk)])
     assert r.exit_code == 2 and "boundaries.onnx: not a loadable ONNX model" in r.output
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("command", ["render", "register"])
+def test_an_output_inside_a_file_is_named_before_reading_anything(tmp_path, command):
+    (tmp_path / "notes.txt").write_text("kept")
+    inputs = {"--cloud": "missing.laz", "--camera": "missing.json"}
+    if command == "render":
+        args = ["render", "--pose", "missing-pose.json", "--out", str(tmp_path / "notes.txt" / "view.png")]
+    else:
+        args = ["register", "--image", "missing.png", "--position", "1,2,3", "--out", str(tmp_path / "notes.txt" / "run")]
+    r = CliRunner().invoke(cli, args + [str(v) for kv in inputs.items() for v in kv])
+    assert r.exit_code == 2
+    assert "notes.txt: is a file, not a folder" in r.output  # not the missing inputs: nothing was read
+    assert (tmp_path / "notes.txt").read_text() == "kept"

@@ -12,6 +12,7 @@ from roadreg.camera import Camera
 from roadreg.cloud import PointCloud
 from roadreg.errors import InputError
 from roadreg.io import read_camera, read_cloud, read_image, read_pose
+from roadreg.io.atomic import check_writable_dir
 from roadreg.io.images import to_gray_float
 from roadreg.pipeline.outputs import result_dict, write_images, write_result
 from roadreg.pipeline.register import RegisterOptions, Registration, register
@@ -68,6 +69,7 @@ def register_files(image: str | Path, cloud: str | Path, camera: str | Path, pos
     anything is written; a failed registration still writes result.json saying why."""
     opts = options or RegisterOptions()
     t0 = time.perf_counter()
+    check_writable_dir(out_dir)
     if opts.do_refine:
         opts.refine.load_models()
     cam = read_camera(camera)

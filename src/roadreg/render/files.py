@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from roadreg.io import read_camera, read_cloud, read_pose
-from roadreg.io.atomic import write_bytes
+from roadreg.io.atomic import check_writable_dir, write_bytes
 from roadreg.io.images import check_image_path, write_image
 from roadreg.render.renderer import RenderOptions, Renderer, RenderResult
 
@@ -24,6 +24,9 @@ def render_files(
 ) -> RenderResult:
     """Render the cloud at the pose; with crop_radius, only points within it of the camera centre are read."""
     check_image_path(out_png)
+    for out in (out_png, xyz_out):
+        if out is not None:
+            check_writable_dir(Path(out).parent)
     camera = read_camera(camera_path)
     pose = read_pose(pose_path)
     centre = tuple(pose.centre_world) if crop_radius is not None else None
