@@ -396,3 +396,16 @@ def test_a_bad_edge_network_file_is_named(tmp_path):
     with pytest.raises(InputError, match="needs edge_model"):
         RefineOptions(method="edges", edges="onnx")
 
+
+
+def test_pose_sigmas_from_the_jacobian():
+    """sigma^2 (J^T J)^-1 on the se(3) order (translation, rotation): the largest axis of each block."""
+    from roadreg.refine.geometry import sigmas
+
+    scale = np.array([1.0, 2.0, 4.0, 100.0, 100.0, 200.0])  # px per m, px per rad
+    J = np.vstack([np.diag(scale)] * 10)  # ten observations of each axis
+    sigma_r, sigma_t = sigmas(4.0, J)  # residual sigma 2 px
+    assert sigma_t == pytest.approx(2.0 / np.sqrt(10.0) / 1.0)  # the weakest translation axis
+    assert sigma_r == pytest.approx(np.degrees(2.0 / np.sqrt(10.0) / 100.0))
+    J[:, 2] = 0.0  # an axis nothing observes
+    assert sigmas(4.0, J) == (float("inf"), float("inf"))

@@ -154,6 +154,24 @@ def test_reduced_scale_and_options(rng):
         renderer.render(cam, facing_pose(), RenderOptions(appearance="intensity"))
 
 
+@pytest.mark.parametrize("options, message", [
+    ({"radius": 33}, "neighbour radius must be 0..32 px, got 33"),
+    ({"radius": -1}, "neighbour radius must be 0..32 px"),
+    ({"min_radius": 5, "max_radius": 3}, "need 1 <= min_radius <= max_radius <= 32, got 5, 3"),
+    ({"xi": 0.0}, "foreground threshold xi must be positive"),
+    ({"foreground": "nearest"}, "unknown foreground 'nearest'"),
+    ({"xi_rel": 1.5}, r"xi_rel must be in \[0, 1\], got 1.5"),
+    ({"near": 5.0, "far": 2.0}, "need 0 < near < far <= 400000 m, got near 5.0, far 2.0"),
+    ({"far": 5e5}, "need 0 < near < far <= 400000 m"),
+    ({"weights": "gaussian"}, "unknown shading weights 'gaussian'"),
+    ({"idw_px": 0.0}, "idw_px must be positive"),
+    ({"scale": 0.0}, r"render scale must be in \(0, 4\], got 0.0"),
+])
+def test_bad_render_options_are_named(options, message):
+    with pytest.raises(InputError, match=message):
+        RenderOptions(**options)
+
+
 def test_cpu_and_cuda_agree(rng):
     devices = warp_devices()
     if len(devices) < 2:
