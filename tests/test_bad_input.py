@@ -136,3 +136,7 @@ def test_outputs_that_cannot_be_written_are_named(tmp_path, small):
         write_cloud(tmp_path / "out.laz", small)  # a folder where the file should go
     assert (tmp_path / "notes.txt").read_text() == "kept" and (tmp_path / "out.laz").is_dir()
     assert sorted(p.name for p in tmp_path.rglob("*")) == ["notes.txt", "out.laz"]  # no temporary left behind
+    from roadreg.pipeline import run_batch
+
+    with pytest.raises(InputError, match=r"notes.txt: is a file, not a folder"):  # before the manifest is read
+        run_batch(tmp_path / "missing-manifest.json", tmp_path / "notes.txt" / "batch")

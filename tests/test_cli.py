@@ -135,12 +135,12 @@ def test_register_names_a_bad_edge_model_before_reading_anything(tmp_path):
 @pytest.mark.parametrize("command", ["render", "register"])
 def test_an_output_inside_a_file_is_named_before_reading_anything(tmp_path, command):
     (tmp_path / "notes.txt").write_text("kept")
-    inputs = {"--cloud": "missing.laz", "--camera": "missing.json"}
-    if command == "render":
-        args = ["render", "--pose", "missing-pose.json", "--out", str(tmp_path / "notes.txt" / "view.png")]
-    else:
-        args = ["register", "--image", "missing.png", "--position", "1,2,3", "--out", str(tmp_path / "notes.txt" / "run")]
-    r = CliRunner().invoke(cli, args + [str(v) for kv in inputs.items() for v in kv])
+    inside = str(tmp_path / "notes.txt" / "out")
+    args = {"render": ["render", "--cloud", "missing.laz", "--camera", "missing.json", "--pose", "missing-pose.json",
+                       "--out", inside + ".png"],
+            "register": ["register", "--image", "missing.png", "--cloud", "missing.laz", "--camera", "missing.json",
+                         "--position", "1,2,3", "--out", inside]}[command]
+    r = CliRunner().invoke(cli, args)
     assert r.exit_code == 2
     assert "notes.txt: is a file, not a folder" in r.output  # not the missing inputs: nothing was read
     assert (tmp_path / "notes.txt").read_text() == "kept"

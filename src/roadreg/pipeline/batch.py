@@ -27,7 +27,7 @@ import numpy as np
 
 from roadreg.errors import InputError
 from roadreg.io import read_camera, read_cloud, read_pose
-from roadreg.io.atomic import write_text
+from roadreg.io.atomic import check_writable_dir, write_text
 from roadreg.io.common import read_json
 from roadreg.pipeline.files import load_photo, register_loaded
 from roadreg.pipeline.register import RegisterOptions
@@ -112,8 +112,9 @@ def run_batch(manifest_path: str | Path, out_dir: str | Path, options: RegisterO
     opts = options or RegisterOptions()
     if opts.do_refine:
         opts.refine.load_models()
-    manifest = read_manifest(manifest_path)
     out = Path(out_dir)
+    check_writable_dir(out)
+    manifest = read_manifest(manifest_path)
     done = {} if force else {j.name: r for j in manifest.jobs if (r := _done(out, j)) is not None}
     todo = [j for j in manifest.jobs if j.name not in done]
     renderer = None
@@ -171,5 +172,4 @@ def _write_summary(path: Path, rows: list[dict]) -> None:
     writer = csv.DictWriter(buf, fieldnames=list(rows[0]))
     writer.writeheader()
     writer.writerows(rows)
-    path.parent.mkdir(parents=True, exist_ok=True)
     write_text(path, buf.getvalue())

@@ -53,7 +53,6 @@ def register_loaded(renderer: Renderer, camera: Camera, photo: np.ndarray, posit
     """Register a loaded photo and write out_dir/result.json, overlay.png and compare.png (atomically)."""
     t0 = time.perf_counter()
     reg = register(renderer, camera, to_gray_float(photo), position, options, init_pose)
-    out_dir.mkdir(parents=True, exist_ok=True)
     paths = write_images(out_dir, renderer, camera, photo, reg)
     timings = {"load": load_s, **{k: v for k, v in reg.timings_s.items() if k != "register"},
                "total": load_s + time.perf_counter() - t0}
