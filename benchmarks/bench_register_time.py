@@ -91,6 +91,7 @@ def _variants(compare: str) -> dict[str, tuple[RegisterOptions, int | None]]:
 
 
 def _option_variants(compare: str) -> dict[str, RegisterOptions]:
+    """The two registration options compared by `compare` (views, blas, schedule or refine)."""
     base = RegisterOptions()
     if compare == "views":
         return {name: replace(base, initial=replace(base.initial, threads=threads))

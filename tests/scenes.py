@@ -63,11 +63,11 @@ def distance_to_box_outline(xyz: np.ndarray) -> np.ndarray:
     """(N,) distance (m) of points (N, 3), relative to the origin, to the nearest edge of the box's front face
     and top, the edges a camera in front of it and above it can see."""
     (x0, y0, z0), (x1, y1, z1) = BOX_MIN, BOX_MAX
-    corners = [((x0, y0, z1), (x0, y1, z1)), ((x1, y0, z1), (x1, y1, z1)), ((x0, y0, z1), (x1, y0, z1)),
-               ((x0, y1, z1), (x1, y1, z1)), ((x0, y0, z0), (x0, y1, z0)), ((x0, y0, z0), (x0, y0, z1)),
-               ((x0, y1, z0), (x0, y1, z1))]
+    segments = [((x0, y0, z1), (x0, y1, z1)), ((x1, y0, z1), (x1, y1, z1)), ((x0, y0, z1), (x1, y0, z1)),
+                ((x0, y1, z1), (x1, y1, z1)), ((x0, y0, z0), (x0, y1, z0)), ((x0, y0, z0), (x0, y0, z1)),
+                ((x0, y1, z0), (x0, y1, z1))]
     out = np.full(len(xyz), np.inf)
-    for a, b in corners:
+    for a, b in segments:
         a, b = np.asarray(a), np.asarray(b)
         t = np.clip((xyz - a) @ (b - a) / ((b - a) @ (b - a)), 0.0, 1.0)
         out = np.minimum(out, np.linalg.norm(xyz - (a + t[:, None] * (b - a)), axis=1))

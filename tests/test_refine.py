@@ -397,7 +397,6 @@ def test_a_bad_edge_network_file_is_named(tmp_path):
         RefineOptions(method="edges", edges="onnx")
 
 
-
 def test_pose_sigmas_from_the_jacobian():
     """sigma^2 (J^T J)^-1 on the se(3) order (translation, rotation): the largest axis of each block."""
     from roadreg.refine.geometry import sigmas

@@ -17,6 +17,12 @@ def _shifted(a: np.ndarray, dy: int, dx: int) -> np.ndarray:
     return np.roll(a, (-dy, -dx), axis=(0, 1))
 
 
+def _min_jump(d: np.ndarray, rel_step: float, min_step_m: float) -> np.ndarray:
+    """The depth step (m) that counts as a jump at depth d: both detectors use it, so that a turn across a jump is
+    an occluding edge and not a crease."""
+    return np.maximum(min_step_m, rel_step * d)
+
+
 def _clear_border(mask: np.ndarray, width: int) -> np.ndarray:
     mask[:width, :] = mask[-width:, :] = False
     mask[:, :width] = mask[:, -width:] = False
@@ -33,7 +39,7 @@ def depth_edges(depth: np.ndarray, valid: np.ndarray, rel_step: float = 0.05, mi
     edge jumps. Empty neighbours are no evidence: they are the holes of a sparse view and the survey's extent.
     """
     d = np.where(valid, depth, np.nan).astype(np.float32)
-    step = np.maximum(min_step_m, rel_step * d)
+    step = _min_jump(d, rel_step, min_step_m)
     out = np.zeros(d.shape, bool)
     with np.errstate(invalid="ignore"):  # NaN comparisons are False: empty pixels take no part
         for dy, dx in _NEIGHBOURS:
@@ -61,7 +67,7 @@ def crease_edges(normal: np.ndarray, valid: np.ndarray, depth: np.ndarray, angle
     with np.errstate(invalid="ignore"):
         for dy, dx in _NEIGHBOURS[:2]:
             n_next, n_prev, n_beyond = _shifted(n, dy, dx), _shifted(n, -dy, -dx), _shifted(n, 2 * dy, 2 * dx)
-            continuous = np.abs(_shifted(d, dy, dx) - d) < np.maximum(min_step_m, rel_step * d)
+            continuous = np.abs(_shifted(d, dy, dx) - d) < _min_jump(d, rel_step, min_step_m)
             out |= ((dot(n, n_next) < cos_turn) & (dot(n_prev, n) > cos_smooth) & (dot(n_next, n_beyond) > cos_smooth)
                     & continuous)
     return _clear_border(out & valid, 2)
