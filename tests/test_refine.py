@@ -408,3 +408,36 @@ def test_pose_sigmas_from_the_jacobian():
     assert sigma_r == pytest.approx(np.degrees(2.0 / np.sqrt(10.0) / 100.0))
     J[:, 2] = 0.0  # an axis nothing observes
     assert sigmas(4.0, J) == (float("inf"), float("inf"))
+
+
+def test_photometric_samples_are_the_points_the_view_shows(rng):
+    """A survey sparser than the pixels (points about 6 px apart): each sample is a cloud point, valued as the
+    view shows it where it projects, which is its own value (no resampling offset); the points behind a nearer
+    surface (a square, points 3 px apart) are left out."""
+    from scenes import facing_pose, plane_cloud, small_camera
+
+    from roadreg.cloud import PointCloud
+    from roadreg.refine.photometric import _shown_points
+    from roadreg.render import RenderOptions
+
+    back, front = plane_cloud(rng, 5.0, 4.0, 0.4), plane_cloud(rng, 3.0, 0.6, 0.1)  # front: 1.2 m square, 3 m away
+    cloud = PointCloud.from_world(np.concatenate([back.xyz_world, front.xyz_world]),
+                                  rgb=np.concatenate([back.rgb, front.rgb]))
+    camera, pose = small_camera(), facing_pose()
+    view = Renderer(cloud, device="cpu").render(camera, pose)
+    rows, cols = np.nonzero(view.valid)
+    xyz, values = _shown_points(cloud, view, view.gray, rows, cols, pose.T_cam_from_world, RenderOptions())
+
+    world = cloud.xyz_world
+    nearest = np.argmin(((xyz[:, None, :] - world[None, :, :]) ** 2).sum(-1), axis=1)
+    assert np.abs(world[nearest] - xyz).max() < 1e-6  # cloud points themselves
+    assert np.unique(nearest).size == nearest.size  # each once
+    xyz_cam = xyz @ pose.T_cam_from_world[:3, :3].T + pose.T_cam_from_world[:3, 3]
+    on_back = xyz_cam[:, 2] > 4.0
+    error = np.abs(values - cloud.rgb[nearest, 0] / 255.0)  # gray 0.16 or 0.82
+    # a sparse point is its pixels' only point; the square's are blended with their neighbours'
+    assert np.mean(error[on_back] < 0.02) > 0.95 and error.max() < 0.15
+    # the front square hides |x|, |y| < 0.6 * 5 / 3 = 1.0 m of the back plane
+    hidden = on_back & np.all(np.abs(xyz_cam[:, :2]) < 0.9, axis=1)
+    assert not hidden.any()
+    assert on_back.sum() > 100 and (~on_back).sum() > 20  # both surfaces are sampled

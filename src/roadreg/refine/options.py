@@ -11,6 +11,7 @@ from roadreg.render import RenderOptions
 
 
 REFINE_METHODS = ("photometric", "edges", "views")
+PHOTOMETRIC_AT = ("points", "pixels")
 
 
 @dataclass(frozen=True)
@@ -83,7 +84,12 @@ class RefineOptions:
     # SciPy ftol = xtol of each solve: SciPy's 1e-8 mostly ran to 20 evaluations; 1e-6 took 45-57 % fewer and
     # ended as close or closer on three scenes from 1 deg / 0.5 m (the lines are re-fixed after each solve)
     photometric_tol: float = 1e-6
-    photometric_samples: int = 30000  # textured pixels of the view lifted to 3D per level
+    photometric_samples: int = 30000  # 3D samples per level
+    # where the samples lie: "points", the cloud points that the view's textured pixels show, each valued where it
+    # projects; "pixels", those pixels on their rays. Where the survey is sparser than the pixels a pixel's
+    # texture comes from a point up to half the spacing away. From the truth on nine 1 M-point scenes the
+    # refinement ended 0.047 deg off on average with points, 0.074 with pixels (benchmarks/RESULTS.md, stop 16)
+    photometric_at: str = "points"
     gradient_quantile: float = 0.7  # the view's pixels with a normalised gradient above this quantile
     photometric_f_scale: float = 0.2  # Cauchy scale in normalised intensity (0.5 drifted 0.19-0.24 deg from truth)
     normalise_px: float = 16.0  # local normalisation window at full scale (px), plus 2 px at any scale
@@ -117,6 +123,9 @@ class RefineOptions:
                              f"({self.photometric_rounds}), got {self.photometric_final_lifts}")
         if not self.photometric_tol > 0:
             raise InputError(f"photometric_tol must be > 0, got {self.photometric_tol}")
+        if self.photometric_at not in PHOTOMETRIC_AT:
+            raise InputError(f"unknown photometric_at {self.photometric_at!r}; expected one of "
+                             f"{', '.join(PHOTOMETRIC_AT)}")
         if self.photometric_samples < self.min_samples:
             raise InputError(f"photometric_samples ({self.photometric_samples}) must be at least min_samples "
                              f"({self.min_samples})")

@@ -1,11 +1,12 @@
-"""Photometric refinement: the rendered view's textured pixels, lifted to 3D, aligned with the photo.
+"""Photometric refinement: the cloud points behind the rendered view's textured pixels aligned with the photo.
 
 Direct image alignment on SE(3), coarse to fine. Both images are blurred and locally
 normalised (mean and contrast removed over a window), which takes out exposure and most
 of the survey-vs-photo shading difference. At each level the view is rendered at the
-current pose and its strongest-gradient pixels become fixed 3D samples carrying their
-normalised value v_i; for a pose, sample i projects to p_i and its residual is
-I(p_i) - v_i with I the normalised photo. Linearised at the current projection p0,
+current pose; the cloud points its strongest-gradient pixels show become fixed 3D samples,
+each carrying the normalised view's value v_i where it projects (options.photometric_at
+"pixels": those pixels' own 3D points and values); for a pose, sample i projects to p_i and
+its residual is I(p_i) - v_i with I the normalised photo. Linearised at the current projection p0,
 I(p) - v = g . (p - p0) + I(p0) - v with g the photo gradient there: a point-to-line
 residual with normal g through q0 = p0 - g (I(p0) - v) / |g|^2, so the edge
 refinement's Warp kernel (EdgeResiduals) gives residuals and Jacobians; the lines are
@@ -23,12 +24,13 @@ import cv2
 import numpy as np
 
 from roadreg.camera import Camera
+from roadreg.cloud import PointCloud
 from roadreg.pose import Pose
 from roadreg.refine.geometry import sigmas, solve_step, working_view
 from roadreg.refine.options import RefineOptions
 from roadreg.refine.report import Refinement
 from roadreg.refine.residuals import EdgeResiduals
-from roadreg.render import Renderer
+from roadreg.render import RenderOptions, Renderer, RenderResult
 from roadreg.render.fill import fill_holes
 from roadreg.sampling import sample_at
 from roadreg.similarity import local_ncc, local_normalise
@@ -76,11 +78,35 @@ def _lift(renderer: Renderer, level: _Level, T: np.ndarray, opts: RefineOptions)
     if inner.sum() < opts.min_samples:
         return None, None
     rows, cols = np.nonzero(inner & (mag > np.quantile(mag[inner], opts.gradient_quantile)))
-    if rows.size > opts.photometric_samples:
-        keep = np.sort(np.random.default_rng(opts.seed).choice(rows.size, opts.photometric_samples, replace=False))
-        rows, cols = rows[keep], cols[keep]
-    res = EdgeResiduals(view.xyz_world[rows, cols], level.camera, renderer.cloud.origin, renderer.device)
-    return res, img[rows, cols].astype(np.float64)
+    if opts.photometric_at == "points":
+        xyz_world, values = _shown_points(renderer.cloud, view, img, rows, cols, T, opts.render)
+    else:
+        xyz_world, values = view.xyz_world[rows, cols], img[rows, cols].astype(np.float64)
+    if values.size > opts.photometric_samples:
+        keep = np.sort(np.random.default_rng(opts.seed).choice(values.size, opts.photometric_samples, replace=False))
+        xyz_world, values = xyz_world[keep], values[keep]
+    return EdgeResiduals(xyz_world, level.camera, renderer.cloud.origin, renderer.device), values
+
+
+def _shown_points(cloud: PointCloud, view: RenderResult, img: np.ndarray, rows: np.ndarray, cols: np.ndarray,
+                  T: np.ndarray, render: RenderOptions) -> tuple[np.ndarray, np.ndarray]:
+    """The cloud points the pixels (rows, cols) show, once each: xyz_world (N, 3) and the normalised view img
+    where each projects under T (bilinear). Where the survey is sparser than the pixels, a pixel's texture is
+    its nearest point's value spread over a cell; the point itself carries that value at its true place, so
+    the samples hold no resampling offset. Points farther than the render's foreground threshold from what their
+    own pixel shows (hidden behind it) are left out."""
+    index = np.unique(view.source_index[rows, cols])
+    index = index[index >= 0]
+    xyz_world = cloud.xyz_local[index].astype(np.float64) + cloud.origin
+    xyz_cam = xyz_world @ T[:3, :3].T + T[:3, 3]
+    uv, front = view.camera.project(xyz_cam)
+    values = _sample(img, uv, np.nan)
+    ok = front & np.isfinite(values)
+    col = np.clip(np.nan_to_num(np.round(uv[:, 0]), nan=0).astype(int), 0, view.camera.width - 1)
+    row = np.clip(np.nan_to_num(np.round(uv[:, 1]), nan=0).astype(int), 0, view.camera.height - 1)
+    with np.errstate(invalid="ignore"):  # empty pixels (NaN depth) show no point
+        ok &= np.abs(view.depth[row, col] - xyz_cam[:, 2]) <= render.xi + render.xi_rel * xyz_cam[:, 2]
+    return xyz_world[ok], values[ok].astype(np.float64)
 
 
 def _linearise(res: EdgeResiduals, values: np.ndarray, level: _Level, T: np.ndarray) -> np.ndarray:
