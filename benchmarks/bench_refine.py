@@ -6,8 +6,10 @@
     python benchmarks/bench_refine.py --method views --real hku-mlcc
     python benchmarks/bench_refine.py --method edges --size 1280x1024 --points 3000000 --samples 5000
     python benchmarks/bench_refine.py --method edges --baseline  # also stop 12's line features, same process
+    python benchmarks/bench_refine.py --scenes campus:3,straight-road:2 --photometric-at pixels
 
-Four scenes (intersection 2, straight-road 1, campus 1, plaza 2; 1280x720, 1 M points);
+Four scenes by default (intersection 2, straight-road 1, campus 1, plaza 2; --scenes preset:seed,...;
+1280x720, 1 M points);
 the offset's direction is random with the scene's seed. With --real, the real cases of
 those sources instead, each started 1 deg / 0.2 m off its ground truth (the issue's
 protocol): does the refinement move back towards it? Prints each run and the means. With
@@ -24,6 +26,7 @@ import numpy as np
 
 from roadreg.io.images import to_gray_float
 from roadreg.refine import REFINE_METHODS, RefineOptions, refine
+from roadreg.refine.options import PHOTOMETRIC_AT
 from roadreg.render import Renderer
 from roadreg.render.values import resolve_appearance
 from roadreg.synth import SynthOptions, generate_scene
@@ -60,11 +63,14 @@ def main() -> None:
     ap.add_argument("--samples", type=int, default=0, help="3D samples (edges: max_samples; photometric: "
                     "photometric_samples); 0: the options' default")
     ap.add_argument("--baseline", action="store_true", help="edges: also run stop 12's line features")
+    ap.add_argument("--scenes", default=",".join(f"{p}:{s}" for p, s in SCENES), help="synthetic preset:seed,...")
+    ap.add_argument("--photometric-at", default=RefineOptions.photometric_at, choices=PHOTOMETRIC_AT,
+                    help="photometric samples at the cloud points the view shows or at its pixels")
     args = ap.parse_args()
     kw = {}
     if args.samples:
         kw = {"max_samples" if args.method == "edges" else "photometric_samples": args.samples}
-    opts = RefineOptions(method=args.method, **kw)
+    opts = RefineOptions(method=args.method, photometric_at=args.photometric_at, **kw)
     base = dataclasses.replace(opts, **BASELINE) if args.baseline and args.method == "edges" else None
     times, base_times, base_errors = [], [], []
     width, height = (int(v) for v in args.size.split("x"))
@@ -82,7 +88,8 @@ def main() -> None:
                 if o is not None:
                     o = o.for_shaded_views(o.method) if shaded else o
                     errs.append(run(rc.renderer, rc.camera, rc.photo, init, rc.truth, o, label, "1 deg 0.2 m", ts))
-    for preset, seed in ([] if args.real else SCENES):
+    scenes = [(name, int(seed)) for name, seed in (item.split(":") for item in args.scenes.split(","))]
+    for preset, seed in ([] if args.real else scenes):
         s = generate_scene(preset, seed, SynthOptions(width=width, height=height, points=args.points))
         renderer = Renderer(s.cloud, device=args.device)
         photo = to_gray_float(s.image_bgr)

@@ -2,20 +2,22 @@
 at a time vs in threads (--compare views), the photometric refinement's two runs one after the other vs
 in two threads (--compare refine), the refinement on the BLAS library's own threads vs one (--compare blas),
 or the photometric schedule of stop 9 (10 solves a level, the finest lifted once) vs the current one (4 solves
-a coarse level, the finest lifted twice; --compare schedule: other poses, both errors), or on the CPU the
-renderer's per-pixel kernels in one launch vs in row bands on every core (--compare bands).
+a coarse level, the finest lifted twice; --compare schedule: other poses, both errors), the photometric
+samples at the view's pixels vs at the cloud points they show (--compare samples: other poses, both errors),
+or on the CPU the renderer's per-pixel kernels in one launch vs in row bands on every core (--compare bands).
 
     python benchmarks/bench_register_time.py --device cuda --reps 3
     python benchmarks/bench_register_time.py --device cpu --presets campus --reps 2 --compare refine
     python benchmarks/bench_register_time.py --device cuda --reps 3 --compare blas
     python benchmarks/bench_register_time.py --device cuda --reps 3 --compare schedule
     python benchmarks/bench_register_time.py --device cpu --presets campus,straight-road --compare bands
+    python benchmarks/bench_register_time.py --device cpu --reps 2 --compare samples
 
 Seed 1 of each preset at 1280x1024 against 3 M points (the issue's size), from the
 scene's rough position. Both variants run in the same process, alternating, after one
 warm-up registration (kernel loads, the matcher's session); the poses must agree, since
 the threads change nothing but the order of work (BLAS threads: within 1e-9, their sums may be
-ordered differently); the schedules change the work, so there the error column shows both. Prints each
+ordered differently); the schedules and the samples change the work, so there the error column shows both. Prints each
 run and a table of medians.
 """
 from __future__ import annotations
@@ -41,7 +43,7 @@ def main() -> None:
     ap.add_argument("--reps", type=int, default=2, help="runs of each variant per scene")
     ap.add_argument("--points", type=int, default=3_000_000)
     ap.add_argument("--size", default="1280x1024")
-    ap.add_argument("--compare", choices=("views", "refine", "blas", "schedule", "bands"), default="views")
+    ap.add_argument("--compare", choices=("views", "refine", "blas", "schedule", "samples", "bands"), default="views")
     args = ap.parse_args()
     device = resolve_device(args.device)
     width, height = (int(v) for v in args.size.split("x"))
@@ -91,7 +93,7 @@ def _variants(compare: str) -> dict[str, tuple[RegisterOptions, int | None]]:
 
 
 def _option_variants(compare: str) -> dict[str, RegisterOptions]:
-    """The two registration options compared by `compare` (views, blas, schedule or refine)."""
+    """The two registration options compared by `compare` (views, blas, schedule, samples or refine)."""
     base = RegisterOptions()
     if compare == "views":
         return {name: replace(base, initial=replace(base.initial, threads=threads))
@@ -103,6 +105,9 @@ def _option_variants(compare: str) -> dict[str, RegisterOptions]:
         return {"stop 9 schedule": replace(base, refine=replace(base.refine, photometric_coarse_rounds=10,
                                                                  photometric_final_lifts=1)),
                 "current schedule": base}
+    if compare == "samples":
+        return {"samples at pixels": replace(base, refine=replace(base.refine, photometric_at="pixels")),
+                "samples at points": base}
     return {name: replace(base, refine=replace(base.refine, parallel_runs=par))
             for name, par in (("one after the other", False), ("two threads", True))}
 
