@@ -7,7 +7,8 @@ error against the rough position's offset.
 
 variants: each textured preset, seed 1, from the scene's rough position, with a 3 M-point survey (5-6 cm
 spacing on open ground), registered with one thing changed at a time: the paper's depth foreground, direct
-projection, intensity instead of RGB, the cloud thinned to 3 / 8 / 15 cm voxels, the SIFT and ALIKED +
+projection, the photometric samples at the view's pixels instead of the cloud's points, intensity instead
+of RGB, the cloud thinned to 3 / 8 / 15 cm voxels, the SIFT and ALIKED +
 LightGlue matchers, line-feature refinement with Canny, LSD or HED edges. offsets: intersection 1 from rough
 positions 0-8 m (horizontal, random direction) off the true centre.
 """
@@ -43,6 +44,7 @@ VARIANTS = {
     "default": (None, RegisterOptions()),
     "paper foreground (depth within xi)": (None, with_render(RenderOptions(foreground="depth"))),
     "direct projection": (None, with_render(RenderOptions(mode="direct"))),
+    "photometric samples at pixels": (None, RegisterOptions(refine=RefineOptions(photometric_at="pixels"))),
     "intensity instead of RGB": (lambda c: dataclasses.replace(c, rgb=None), RegisterOptions()),
     "3 cm voxels": (lambda c: c.voxel_downsample(0.03), RegisterOptions()),
     "8 cm voxels": (lambda c: c.voxel_downsample(0.08), RegisterOptions()),
