@@ -17,8 +17,8 @@ Seed 1 of each preset at 1280x1024 against 3 M points (the issue's size), from t
 scene's rough position. Both variants run in the same process, alternating, after one
 warm-up registration (kernel loads, the matcher's session); the poses must agree, since
 the threads change nothing but the order of work (BLAS threads: within 1e-9, their sums may be
-ordered differently); the schedules and the samples change the work, so there the error column shows both. Prints each
-run and a table of medians.
+ordered differently); the schedules and the samples change the work, so there the error column shows
+both. Prints each run and a table of medians.
 """
 from __future__ import annotations
 

@@ -63,11 +63,12 @@ def crease_edges(normal: np.ndarray, valid: np.ndarray, depth: np.ndarray, angle
     d = np.where(valid, depth, np.nan).astype(np.float32)
     cos_turn, cos_smooth = np.cos(np.radians(angle_deg)), np.cos(np.radians(smooth_deg))
     dot = lambda a, b: np.einsum("hwk,hwk->hw", a, b)
+    step = _min_jump(d, rel_step, min_step_m)
     out = np.zeros(valid.shape, bool)
     with np.errstate(invalid="ignore"):
         for dy, dx in _NEIGHBOURS[:2]:
             n_next, n_prev, n_beyond = _shifted(n, dy, dx), _shifted(n, -dy, -dx), _shifted(n, 2 * dy, 2 * dx)
-            continuous = np.abs(_shifted(d, dy, dx) - d) < _min_jump(d, rel_step, min_step_m)
+            continuous = np.abs(_shifted(d, dy, dx) - d) < step
             out |= ((dot(n, n_next) < cos_turn) & (dot(n_prev, n) > cos_smooth) & (dot(n_next, n_beyond) > cos_smooth)
                     & continuous)
     return _clear_border(out & valid, 2)

@@ -88,7 +88,7 @@ class RefineOptions:
     # where the samples lie: "points", the cloud points that the view's textured pixels show, each valued where it
     # projects; "pixels", those pixels on their rays. Where the survey is sparser than the pixels a pixel's
     # texture comes from a point up to half the spacing away. From the truth on nine 1 M-point scenes the
-    # refinement ended 0.047 deg off on average with points, 0.074 with pixels (benchmarks/RESULTS.md, stop 16)
+    # refinement ended 0.048 deg off on average with points, 0.074 with pixels (benchmarks/RESULTS.md, stop 16)
     photometric_at: str = "points"
     gradient_quantile: float = 0.7  # the view's pixels with a normalised gradient above this quantile
     photometric_f_scale: float = 0.2  # Cauchy scale in normalised intensity (0.5 drifted 0.19-0.24 deg from truth)

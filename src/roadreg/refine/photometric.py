@@ -101,11 +101,10 @@ def _shown_points(cloud: PointCloud, view: RenderResult, img: np.ndarray, rows: 
     xyz_cam = xyz_world @ T[:3, :3].T + T[:3, 3]
     uv, front = view.camera.project(xyz_cam)
     values = _sample(img, uv, np.nan)
-    ok = front & np.isfinite(values)
-    col = np.clip(np.nan_to_num(np.round(uv[:, 0]), nan=0).astype(int), 0, view.camera.width - 1)
-    row = np.clip(np.nan_to_num(np.round(uv[:, 1]), nan=0).astype(int), 0, view.camera.height - 1)
-    with np.errstate(invalid="ignore"):  # empty pixels (NaN depth) show no point
-        ok &= np.abs(view.depth[row, col] - xyz_cam[:, 2]) <= render.xi + render.xi_rel * xyz_cam[:, 2]
+    shown_depth = sample_at(view.depth, uv[:, 0], uv[:, 1], cv2.INTER_NEAREST, border_value=np.nan)
+    with np.errstate(invalid="ignore"):  # NaN: an empty pixel or outside the view, which shows no point
+        ok = front & np.isfinite(values) & (np.abs(shown_depth - xyz_cam[:, 2])
+                                            <= render.xi + render.xi_rel * xyz_cam[:, 2])
     return xyz_world[ok], values[ok].astype(np.float64)
 
 
