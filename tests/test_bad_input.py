@@ -81,6 +81,14 @@ def test_zero_points(tmp_path):
         read_cloud(tmp_path / "e.ply")
 
 
+@pytest.mark.parametrize("point_format", [0, 3])  # 3 carries RGB, whose parts were once joined unchecked
+def test_las_with_no_points(tmp_path, point_format):
+    laspy = pytest.importorskip("laspy")
+    laspy.LasData(laspy.LasHeader(point_format=point_format, version="1.2")).write(tmp_path / "e.las")
+    with pytest.raises(InputError, match="e.las: the file holds no points"):
+        read_cloud(tmp_path / "e.las")
+
+
 def test_all_nan_is_an_error_not_an_empty_cloud(tmp_path):
     np.full((10, 4), np.nan, "<f4").tofile(tmp_path / "n.bin")
     with pytest.raises(InputError, match=r"no usable points \(10 read, 10 non-finite\)"):

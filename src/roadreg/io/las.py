@@ -9,7 +9,7 @@ import lazrs
 import numpy as np
 
 from roadreg.cloud import PointCloud
-from roadreg.errors import FormatError
+from roadreg.errors import FormatError, InputError
 from roadreg.io.common import Crop, empty_crop_error, finish_cloud, rgb_to_uint8
 
 # Extra-bytes dimension holding float intensity that does not fit LAS's uint16.
@@ -57,11 +57,13 @@ def read_las(path: str | Path, crop: Crop | None = None, chunk_size: int = DEFAU
             raise FormatError(f"file is truncated or corrupt after {seen} of {expected} points ({exc})", path) from exc
         if seen != expected:
             raise FormatError(f"file is truncated: header says {expected} points, found {seen}", path)
-    xyz = np.concatenate(xyz_parts) if xyz_parts else np.zeros((0, 3))
+    if seen == 0:
+        raise InputError("the file holds no points", path)
+    xyz = np.concatenate(xyz_parts)
     if crop is not None and xyz.shape[0] == 0 and seen > n_dropped:
         raise empty_crop_error(path, crop, seen)
     rgb = rgb_to_uint8(np.concatenate(rgb_parts), sixteen_bit=rgb_max > 255) if has_rgb else None
-    intensity = np.concatenate(int_parts) if int_parts else None
+    intensity = np.concatenate(int_parts)
     if intensity is not None and not has_float_int and not np.any(intensity):
         intensity = None  # LAS always has the field; all zeros means the survey stored none
     return finish_cloud(path, xyz, rgb, intensity, crop=None, n_dropped=n_dropped,
