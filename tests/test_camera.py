@@ -89,6 +89,8 @@ def test_check_image_size():
     (dict(model="equirect"), "unknown camera model"),
     (dict(K=[[0.0, 0, 1], [0, 1, 1], [0, 0, 1]]), "fx, fy > 0"),
     (dict(width=0), "positive"),
+    (dict(K=[[np.nan, 0, 640], [0, 1000, 512], [0, 0, 1]]), r"K must be finite, got \[\[nan"),
+    (dict(K=np.eye(4)), r"3x3 matrix, got shape \(4, 4\)"),
 ])
 def test_bad_intrinsics(kwargs, match):
     args = dict(width=1280, height=1024, K=K, dist=[], model="pinhole") | kwargs

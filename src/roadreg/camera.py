@@ -42,8 +42,10 @@ class Camera:
             raise CameraError(f"unknown camera model {self.model!r}; expected one of {', '.join(MODELS)}")
         if int(self.width) <= 0 or int(self.height) <= 0:
             raise CameraError(f"image size must be positive, got {self.width}x{self.height}")
-        if K.shape != (3, 3) or not np.all(np.isfinite(K)):
-            raise CameraError(f"K must be a finite 3x3 matrix, got shape {K.shape}")
+        if K.shape != (3, 3):
+            raise CameraError(f"K must be a 3x3 matrix, got shape {K.shape}")
+        if not np.all(np.isfinite(K)):
+            raise CameraError(f"K must be finite, got {K.tolist()}")
         if K[0, 0] <= 0 or K[1, 1] <= 0 or not np.allclose(K[2], [0, 0, 1]) or K[1, 0] != 0:
             raise CameraError(f"K must be upper triangular with fx, fy > 0 and last row [0, 0, 1], got {K.tolist()}")
         if not np.all(np.isfinite(dist)):

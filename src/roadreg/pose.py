@@ -154,8 +154,10 @@ _R_BODY_FROM_CAM = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]
 def check_rotation(R: np.ndarray, tol: float = 1e-6, what: str = "rotation") -> np.ndarray:
     """Return R as float64 (3, 3), raising PoseError unless it is orthonormal with det +1."""
     R = np.asarray(R, dtype=np.float64)
-    if R.shape != (3, 3) or not np.all(np.isfinite(R)):
-        raise PoseError(f"{what} must be a finite 3x3 matrix, got shape {R.shape}")
+    if R.shape != (3, 3):
+        raise PoseError(f"{what} must be a 3x3 matrix, got shape {R.shape}")
+    if not np.all(np.isfinite(R)):
+        raise PoseError(f"{what} must be finite, got {R.tolist()}")
     err = float(np.abs(R.T @ R - np.eye(3)).max())
     if err > tol or np.linalg.det(R) < 0:
         raise PoseError(f"{what} is not a proper rotation (|R^T R - I| = {err:.2e}, det = {np.linalg.det(R):.3f})")
