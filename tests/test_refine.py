@@ -268,6 +268,8 @@ def test_refine_options_are_checked():
         RefineOptions(photometric_final_lifts=0)
     with pytest.raises(InputError, match="photometric_final_lifts"):
         RefineOptions(photometric_rounds=2, photometric_final_lifts=3)
+    with pytest.raises(InputError, match="shaded_levels"):
+        RefineOptions(shaded_levels=((0.0, 4.0),))
     with pytest.raises(InputError, match="coarse_starts"):
         RefineOptions(coarse_starts=(((0.25, 6.0),), ()))
     with pytest.raises(InputError, match="coarse_check_scale"):
@@ -278,11 +280,13 @@ def test_refine_options_are_checked():
 
 def test_shaded_views_get_edges_without_polarity_or_the_ncc_choice():
     """Headlight shading need not follow the photo's brightness, and shaded views score alike at the truth and
-    off it: the first coarse start runs as the first levels, with nothing chosen by NCC."""
-    opts = RefineOptions(coarse_starts=(((0.25, 6.0),), ((0.125, 8.0),)), levels=((1.0, 3.0),))
+    off it: their own levels run, with nothing chosen by NCC and, by default, no quarter scale."""
+    assert min(scale for scale, _ in RefineOptions().shaded_levels) >= 0.5
+    opts = RefineOptions(coarse_starts=(((0.25, 6.0),), ((0.125, 8.0),)), levels=((1.0, 3.0),),
+                         shaded_levels=((0.5, 6.0), (1.0, 2.0)))
     shaded = opts.for_shaded_views("edges")
     assert shaded.method == "edges" and not shaded.edge_polarity and shaded.coarse_starts == ()
-    assert shaded.levels == ((0.25, 6.0), (1.0, 3.0))
+    assert shaded.levels == ((0.5, 6.0), (1.0, 2.0))
     assert opts.edge_polarity and opts.for_shaded_views("views").method == "views"
 
 

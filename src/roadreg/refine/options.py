@@ -33,6 +33,12 @@ class RefineOptions:
     coarse_starts: tuple[tuple[tuple[float, float], ...], ...] = (
         ((0.25, 6.0),), ((0.125, 8.0), (0.25, 6.0)), ((0.25, 15.0), (0.25, 8.0)))
     coarse_check_scale: float = 0.25
+    # `levels` for headlight-shaded views (for_shaded_views), which have no NCC choice among coarse starts. No
+    # quarter scale: there the shading's structure takes them away from the truth (hku-mlcc from the truth: 0.47
+    # deg with one, 0.19 at full scale only); a wide half-scale radius takes 1 deg of start. On hku-mlcc from 1 deg
+    # / 0.2 m, three seeds: 19 of 24 rotations closer, mean 0.79 deg, against 12 of 24 and 1.02 deg with the
+    # first coarse start before `levels` (benchmarks/RESULTS.md, stop 17)
+    shaded_levels: tuple[tuple[float, float], ...] = ((0.5, 8.0), (1.0, 4.0), (1.0, 2.5))
     rounds: int = 5  # re-associations per level at most (stops earlier when the pose stops moving)
     max_normal_angle_deg: float = 25.0  # a photo edge must run within this of the rendered edge's direction
     # the photo's edges in this many direction bins: a sample takes the nearest edge that runs like it, not the
@@ -143,7 +149,7 @@ class RefineOptions:
             raise InputError(f"unknown edge extractor {self.edges!r}; expected one of {', '.join(EDGE_METHODS)}")
         if self.edges == "onnx" and self.edge_model is None:
             raise InputError("the onnx edge extractor needs edge_model, the path of its ONNX file")
-        for name, levels in (("levels", self.levels),) + tuple(("coarse_starts", c) for c in self.coarse_starts):
+        for name, levels in (("levels", self.levels), ("shaded_levels", self.shaded_levels)) + tuple(("coarse_starts", c) for c in self.coarse_starts):
             if not levels or any(not (0 < sc <= 1 and r > 0) for sc, r in levels):
                 raise InputError(f"{name} must be (scale in (0, 1], radius > 0) pairs, got {levels}")
         if not 0 < self.coarse_check_scale <= 1:
@@ -155,10 +161,11 @@ class RefineOptions:
 
     def for_shaded_views(self, method: str) -> RefineOptions:
         """These options for the headlight-shaded views of a cloud without colour or intensity, refined by
-        `method`: edges without polarity (shading need not follow the photo's brightness) and the first coarse
-        start alone, taken without the NCC choice (shaded views score alike at the truth and off it)."""
-        levels = self.coarse_starts[0] + self.levels if self.coarse_starts else self.levels
-        return dataclasses.replace(self, method=method, edge_polarity=False, coarse_starts=(), levels=levels)
+        `method`: edges without polarity (shading need not follow the photo's brightness) and `shaded_levels`
+        without coarse starts, whose NCC choice cannot work there (shaded views score alike at the truth and off
+        it)."""
+        return dataclasses.replace(self, method=method, edge_polarity=False, coarse_starts=(),
+                                   levels=self.shaded_levels)
 
     def load_models(self) -> None:
         """Load the edge network these options name (edges hed or onnx with method edges) once for the
