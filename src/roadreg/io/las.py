@@ -64,7 +64,7 @@ def read_las(path: str | Path, crop: Crop | None = None, chunk_size: int = DEFAU
         raise empty_crop_error(path, crop, seen)
     rgb = rgb_to_uint8(np.concatenate(rgb_parts), sixteen_bit=rgb_max > 255) if has_rgb else None
     intensity = np.concatenate(int_parts)
-    if intensity is not None and not has_float_int and not np.any(intensity):
+    if not has_float_int and not np.any(intensity):
         intensity = None  # LAS always has the field; all zeros means the survey stored none
     return finish_cloud(path, xyz, rgb, intensity, crop=None, n_dropped=n_dropped,
                         origin=None if crop is None else np.round(np.asarray(crop.centre_world, dtype=np.float64)))

@@ -149,7 +149,8 @@ class RefineOptions:
             raise InputError(f"unknown edge extractor {self.edges!r}; expected one of {', '.join(EDGE_METHODS)}")
         if self.edges == "onnx" and self.edge_model is None:
             raise InputError("the onnx edge extractor needs edge_model, the path of its ONNX file")
-        for name, levels in (("levels", self.levels), ("shaded_levels", self.shaded_levels)) + tuple(("coarse_starts", c) for c in self.coarse_starts):
+        schedules = (("levels", self.levels), ("shaded_levels", self.shaded_levels))
+        for name, levels in schedules + tuple(("coarse_starts", c) for c in self.coarse_starts):
             if not levels or any(not (0 < sc <= 1 and r > 0) for sc, r in levels):
                 raise InputError(f"{name} must be (scale in (0, 1], radius > 0) pairs, got {levels}")
         if not 0 < self.coarse_check_scale <= 1:
