@@ -120,3 +120,7 @@ def test_pose_rejects_bad_matrices():
     T = np.diag([1.0, 1.0, -1.0, 1.0])
     with pytest.raises(PoseError, match="det"):
         Pose(T)
+    T = np.eye(4)
+    T[1, 1] = np.nan
+    with pytest.raises(PoseError, match=r"must be finite, got \[\[1.0, 0.0, 0.0\], \[0.0, nan"):
+        Pose(T)
