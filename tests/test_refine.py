@@ -121,6 +121,15 @@ def test_refine_converges_when_the_photo_shows_the_cloud_itself(self_scene, meth
     assert out.rms_px < 1.5 and out.inlier_fraction > 0.6 and out.sigma_rot_deg < 0.1
 
 
+def test_a_refinement_that_moves_further_than_allowed_fails(self_scene):
+    """The photometric refinement brings a 1 deg start back (test above); allowed 0.5 deg, it must say so."""
+    s, renderer, photo = self_scene
+    start = s.pose.perturbed(np.r_[0.0, 0.0, 0.0, np.radians(1.0) * np.array([0.6, 0.0, 0.8])])
+    out = refine(renderer, s.camera, photo, start, RefineOptions(max_move_deg=0.5))
+    assert not out.success and out.pose is None
+    assert "photometric: the refined pose is 1.0 deg / 0.00 m from the start (allowed 0.5 deg" in out.reason
+
+
 def test_edge_refinement_renders_once_per_scale(self_scene, monkeypatch):
     """Levels at the scale of the one before keep the lifted 3D samples: a render per distinct scale, plus one
     per coarse start's end pose for the choice among them (the initial pose's coarse view is reused)."""
@@ -268,6 +277,8 @@ def test_refine_options_are_checked():
         RefineOptions(photometric_final_lifts=0)
     with pytest.raises(InputError, match="photometric_final_lifts"):
         RefineOptions(photometric_rounds=2, photometric_final_lifts=3)
+    with pytest.raises(InputError, match="max_move_deg"):
+        RefineOptions(max_move_deg=0.0)
     with pytest.raises(InputError, match="shaded_levels"):
         RefineOptions(shaded_levels=((0.0, 4.0),))
     with pytest.raises(InputError, match="coarse_starts"):

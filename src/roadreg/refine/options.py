@@ -108,14 +108,18 @@ class RefineOptions:
     views_matcher: str = "auto"  # photo-to-view matcher (roadreg.match)
     views_ransac_px: float = 8.0  # PnP inlier threshold at a 1280 px working side, scaled with it
     views_min_inliers: int = 100  # the pooled PnP needs this many inliers
-    # and must stay this close to the start pose, which the initial guess verified
-    views_max_move_deg: float = 5.0
-    views_max_move_m: float = 2.0
+    # every method's pose must stay this close to the start, which the initial guess verified: a local refinement
+    # that moves further has left the start's basin (from 1 deg / 0.2 m the line features' coarse starts took
+    # two single sweeps 13.8 and 15.4 deg off; benchmarks/RESULTS.md, stop 17)
+    max_move_deg: float = 5.0
+    max_move_m: float = 2.0
     render: RenderOptions = field(default_factory=RenderOptions)
 
     def __post_init__(self) -> None:
         if self.method not in REFINE_METHODS:
             raise InputError(f"unknown refinement method {self.method!r}; expected one of {', '.join(REFINE_METHODS)}")
+        if not (self.max_move_deg > 0 and self.max_move_m > 0):
+            raise InputError(f"max_move_deg and max_move_m must be positive, got {self.max_move_deg}, {self.max_move_m}")
         for name, levels in (("photometric_levels", self.photometric_levels),
                              ("photometric_wide_start", self.photometric_wide_start)):
             if any(not (0 < sc <= 1 and b >= 0) for sc, b in levels):

@@ -77,10 +77,6 @@ def refine_views(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, ini
         return Refinement(False, f"pooled views: only {pnp.inliers} PnP inliers of {uv.shape[0]} matches "
                           f"(need {opts.views_min_inliers})", None, samples=pnp.inliers, timings_s=timings)
     d_rot, d_pos = moved(pnp.pose.T_cam_from_world, initial.T_cam_from_world)
-    if d_rot > opts.views_max_move_deg or d_pos > opts.views_max_move_m:
-        return Refinement(False, f"pooled views: the PnP pose is {d_rot:.1f} deg / {d_pos:.2f} m from the start "
-                          f"(allowed {opts.views_max_move_deg} deg / {opts.views_max_move_m} m)", None,
-                          samples=pnp.inliers, timings_s=timings)
     T = pnp.pose.T_cam_from_world
     proj, _ = cam.project(xyz @ T[:3, :3].T + T[:3, 3])
     err = np.linalg.norm(proj - uv, axis=1)
