@@ -54,11 +54,14 @@ class RefineOptions:
     f_scale_px: float = 1.0  # its soft inlier scale (px)
     inlier_px: float = 2.0  # residuals under this count as inliers in the report
     # photo and view edge extractor (roadreg.edges): canny, lsd, hed (the shipped HED network) or onnx (the
-    # edge network at edge_model, same interface as HED's, e.g. a Segment-Anything boundary model)
+    # edge network at edge_model, same interface as HED's, e.g. a Segment-Anything boundary model). On hku-mlcc's
+    # shaded views from 1 deg / 0.2 m: 38 of 48 rotations back with Canny, 36 with LSD, whose optimum lies nearer
+    # the truth (0.21 against 0.37 deg), 16 of 24 with HED (benchmarks/RESULTS.md, stop 18)
     edges: str = "canny"
     edge_model: str | None = None
-    # also the render's occluding edges and creases (roadreg.edges.lift); off: on hku-mlcc's geometry-only views they
-    # brought back 5 of 8 poses from 1 deg / 0.2 m against 4 without (benchmarks/RESULTS.md, stop 15)
+    # also the render's occluding edges and creases (roadreg.edges.lift). Off: on hku-mlcc's geometry-only views,
+    # from 1 deg / 0.2 m with shaded_levels, 17 of 24 rotations came back with them against 19 without, mean 0.81
+    # against 0.79 deg (benchmarks/RESULTS.md, stop 18)
     geometric_edges: bool = False
     work_side: int = 1280  # refine at this longer image side at most (px)
     converged_deg: float = 0.002  # a round that moves the pose less than this (and converged_m) ends a stage
