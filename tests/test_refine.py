@@ -413,16 +413,54 @@ def test_a_bad_edge_network_file_is_named(tmp_path):
 
 
 def test_pose_sigmas_from_the_jacobian():
-    """sigma^2 (J^T J)^-1 on the se(3) order (translation, rotation): the largest axis of each block."""
+    """sigma^2 (J^T J)^-1 on the se(3) order (translation, rotation): the largest axis of each block, when each
+    residual has a tile of its own (nothing shared)."""
     from roadreg.refine.geometry import sigmas
 
     scale = np.array([1.0, 2.0, 4.0, 100.0, 100.0, 200.0])  # px per m, px per rad
     J = np.vstack([np.diag(scale)] * 10)  # ten observations of each axis
-    sigma_r, sigma_t = sigmas(4.0, J)  # residual sigma 2 px
-    assert sigma_t == pytest.approx(2.0 / np.sqrt(10.0) / 1.0)  # the weakest translation axis
-    assert sigma_r == pytest.approx(np.degrees(2.0 / np.sqrt(10.0) / 100.0))
+    r = np.tile([2.0, -2.0], 30)  # residuals of 2 px
+    uv = np.stack([np.arange(60) * 200.0, np.zeros(60)], 1)  # 200 px apart: one tile each at a 1280 px side
+    sigma_r, sigma_t = sigmas(J, r, uv, 1280)
+    sigma_px = 2.0 * np.sqrt(60 / 54)  # the residuals' sigma with 6 degrees of freedom taken by the fit
+    assert sigma_t == pytest.approx(sigma_px / np.sqrt(10.0) / 1.0)  # the weakest translation axis
+    assert sigma_r == pytest.approx(np.degrees(sigma_px / np.sqrt(10.0) / 100.0))
     J[:, 2] = 0.0  # an axis nothing observes
-    assert sigmas(4.0, J) == (float("inf"), float("inf"))
+    assert sigmas(J, r, uv, 1280) == (float("inf"), float("inf"))
+
+
+def test_pose_sigmas_count_an_error_that_a_tile_shares(rng):
+    """Residuals that share an error within each image tile (40 tiles, neighbouring rows with alike Jacobians,
+    as along one edge): the reported 1-sigma follows the fitted pose's actual scatter over 2,000 draws, which the
+    independent-residual formula puts five times too low."""
+    from roadreg.refine.geometry import sigmas
+
+    tiles, per = 40, 25
+    cell = np.repeat(np.arange(tiles), per)
+    scale = np.array([50.0, 50.0, 20.0, 800.0, 800.0, 400.0])
+    J = (rng.normal(size=(tiles, 6))[cell] + 0.3 * rng.normal(size=(cell.size, 6))) * scale
+    # 8 x 5 tiles of 200 px: a tenth of a 2000 px side
+    uv = np.stack([(cell % 8) * 200 + rng.uniform(1, 199, cell.size),
+                   (cell // 8) * 200 + rng.uniform(1, 199, cell.size)], 1)
+    fit = np.linalg.pinv(J)
+
+    def errors() -> np.ndarray:  # 1 px shared by a tile, 0.3 px of each row's own
+        return rng.normal(size=tiles)[cell] + 0.3 * rng.normal(size=cell.size)
+
+    cov = np.cov(np.array([fit @ errors() for _ in range(2000)]).T)
+    actual_t = np.sqrt(np.max(np.linalg.eigvalsh(cov[:3, :3])))
+    actual_r = np.degrees(np.sqrt(np.max(np.linalg.eigvalsh(cov[3:, 3:]))))
+    reported = []
+    for _ in range(100):
+        e = errors()
+        reported.append(sigmas(J, e - J @ (fit @ e), uv, 2000))  # the residuals left by the fit
+    sigma_r, sigma_t = np.median(reported, axis=0)
+    # measured 0.88 / 0.90 of the actual scatter: the fit's residuals keep a little less than the errors
+    assert 0.75 < sigma_r / actual_r < 1.15 and 0.75 < sigma_t / actual_t < 1.15
+    e = errors()
+    r = e - J @ (fit @ e)
+    independent_t = np.sqrt(np.sum(r**2) / (r.size - 6) * np.max(np.linalg.eigvalsh(np.linalg.inv(J.T @ J)[:3, :3])))
+    assert independent_t < 0.35 * actual_t
 
 
 def test_photometric_samples_are_the_points_the_view_shows(rng):

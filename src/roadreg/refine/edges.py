@@ -148,8 +148,8 @@ def refine_edges(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, ini
     if inl.sum() < max(opts.min_samples, 7):
         return failed(f"only {int(inl.sum())} edge samples fit the photo within {opts.inlier_px} px", samples=n_active)
     rms = float(np.sqrt(np.mean(r[inl] ** 2)))
-    sigma2 = float(np.sum(r[inl] ** 2) / max(int(inl.sum()) - 6, 1))
-    sigma_r, sigma_t = sigmas(sigma2, J[inl])
+    uv = res.project(T)[0][res.active]
+    sigma_r, sigma_t = sigmas(J[inl], r[inl], uv[inl], max(res.camera.size))
     frac = float(inl.mean())
     timings = {"refine": time.perf_counter() - t0}
     log.info("refine: %d samples, %.0f%% inliers, RMS %.2f px, 1-sigma %.3f deg %.3f m, %.1f s",

@@ -1,5 +1,5 @@
 """Shared by the refinements: the undistorted working view, one robust solve on SE(3), pose change, and
-uncertainty from J^T J."""
+uncertainty from J^T J and the residuals."""
 from __future__ import annotations
 
 import numpy as np
@@ -8,6 +8,10 @@ from scipy.optimize import least_squares
 from roadreg.camera import Camera
 from roadreg.pose import rotation_angle_deg, se3_exp
 from roadreg.refine.residuals import EdgeResiduals
+
+# the uncertainty's tiles across the image's longer side; with tiles of 64, 128 or 256 px at 1280 px the errors of
+# converged runs were about the same multiple of it (benchmarks/RESULTS.md, stop 18)
+TILES_PER_SIDE = 10
 
 
 def working_view(camera: Camera, photo_gray: np.ndarray, work_side: int) -> tuple[Camera, np.ndarray]:
@@ -36,17 +40,34 @@ def moved(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
     return rotation_angle_deg(a[:3, :3], b[:3, :3]), float(np.linalg.norm(ca - cb))
 
 
-def sigmas(sigma2: float, J: np.ndarray) -> tuple[float, float]:
-    """1-sigma rotation (deg) and camera-centre (m) uncertainty, largest axis, from sigma^2 (J^T J)^-1.
+def sigmas(J: np.ndarray, r: np.ndarray, uv_px: np.ndarray, image_side_px: int) -> tuple[float, float]:
+    """1-sigma rotation (deg) and camera-centre (m) uncertainty, largest axis, of a fit with residuals r (M,),
+    Jacobian J (M, 6) and the pixel uv_px (M, 2) each residual belongs to, in an image whose longer side is
+    image_side_px.
 
-    Under T <- exp(rho, phi) T the centre moves by -R^T rho, so its covariance has the rho block's eigenvalues.
+    The larger of two covariances: sigma^2 (J^T J)^-1, which takes the residuals as independent, and the
+    cluster-robust (J^T J)^-1 (sum_c J_c^T r_c r_c^T J_c) (J^T J)^-1 over square tiles a tenth of that side (128 px
+    at 1280), which lets the residuals of one tile share an error (a stretch of edge, a textured patch). Neither
+    sees a bias that every tile shares or a wrong basin: on converged synthetic runs the errors were still 1-13
+    times the result (benchmarks/RESULTS.md, stop 18). Under T <- exp(rho, phi) T the centre moves by -R^T rho,
+    so its covariance has the rho block's eigenvalues.
     """
+    m = J.shape[0]
     try:
-        cov = sigma2 * np.linalg.inv(J.T @ J)
+        A_inv = np.linalg.inv(J.T @ J)
     except np.linalg.LinAlgError:
         return float("inf"), float("inf")
-    if not np.all(np.isfinite(cov)):
-        return float("inf"), float("inf")
-    sigma_t = float(np.sqrt(max(np.max(np.linalg.eigvalsh(cov[:3, :3])), 0.0)))
-    sigma_r = float(np.degrees(np.sqrt(max(np.max(np.linalg.eigvalsh(cov[3:, 3:])), 0.0))))
-    return sigma_r, sigma_t
+    tile_px = max(image_side_px / TILES_PER_SIDE, 1.0)
+    _, tile = np.unique(np.floor(uv_px / tile_px).astype(np.int64), axis=0, return_inverse=True)
+    tiles = int(tile.max()) + 1
+    per_tile = np.zeros((tiles, 6))
+    np.add.at(per_tile, tile.ravel(), J * r[:, None])
+    clustered = A_inv @ (per_tile.T @ per_tile) @ A_inv * tiles / max(tiles - 1, 1)
+    independent = A_inv * float(np.sum(r**2) / max(m - 6, 1))
+    out = []
+    for block in (slice(3, 6), slice(0, 3)):
+        covs = [c[block, block] for c in (independent, clustered)]
+        if not all(np.all(np.isfinite(c)) for c in covs):
+            return float("inf"), float("inf")
+        out.append(max(float(np.sqrt(max(np.max(np.linalg.eigvalsh(c)), 0.0))) for c in covs))
+    return float(np.degrees(out[0])), out[1]

@@ -205,7 +205,8 @@ def refine_photometric(renderer: Renderer, camera: Camera, photo_gray: np.ndarra
     if inl.sum() < max(opts.min_samples, 7):
         return Refinement(False, f"only {int(inl.sum())} rendered pixels fit the photo within {opts.inlier_px} px",
                           None, samples=int(res.active.sum()), timings_s={"refine": time.perf_counter() - t0})
-    sigma_r, sigma_t = sigmas(float(np.sum(r[inl] ** 2) / max(int(inl.sum()) - 6, 1)), J[inl])
+    uv = res.project(T)[0][res.active]
+    sigma_r, sigma_t = sigmas(J[inl], r[inl], uv[inl], max(level.camera.size))
     timings = {"refine": time.perf_counter() - t0}
     rms = float(np.sqrt(np.mean(r_px[inl] ** 2)))
     log.info("photometric refine: %d samples, %.0f%% inliers, RMS %.2f px, 1-sigma %.3f deg %.3f m, NCC %.3f, %.1f s",

@@ -14,8 +14,11 @@ class Refinement:
     rms_px: float = float("inf")  # RMS of the inlier residuals at the working size
     inlier_fraction: float = 0.0  # of the associated samples at the finest radius
     samples: int = 0  # associated edge samples at the end
-    sigma_rot_deg: float = float("inf")  # 1-sigma rotation uncertainty from J^T J (largest axis)
-    sigma_trans_m: float = float("inf")  # 1-sigma camera-centre uncertainty (largest axis)
+    # 1-sigma rotation and camera-centre uncertainty of the fit, largest axis (roadreg.refine.geometry.sigmas):
+    # residuals may share an error within an image tile, but a bias of the whole view is not seen, so it is a
+    # floor: errors were 1-13 times it on converged synthetic runs (benchmarks/RESULTS.md, stop 18)
+    sigma_rot_deg: float = float("inf")
+    sigma_trans_m: float = float("inf")
     work_scale: float = 1.0  # working image size / camera size
     timings_s: dict = field(default_factory=dict)
     # local NCC of the view rendered at the pose with the undistorted working photo (photometric only); for a

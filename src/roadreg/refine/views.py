@@ -79,10 +79,10 @@ def refine_views(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, ini
     d_rot, d_pos = moved(pnp.pose.T_cam_from_world, initial.T_cam_from_world)
     T = pnp.pose.T_cam_from_world
     proj, _ = cam.project(xyz @ T[:3, :3].T + T[:3, 3])
-    err = np.linalg.norm(proj - uv, axis=1)
-    inl = err < threshold
-    sigma2 = float(np.sum(err[inl] ** 2) / max(2 * int(inl.sum()) - 6, 1))
-    sigma_r, sigma_t = sigmas(sigma2, reprojection_jacobian(T, xyz[inl], cam))
+    inl = np.linalg.norm(proj - uv, axis=1) < threshold
+    # the Jacobian's rows are (u, v) per pair
+    sigma_r, sigma_t = sigmas(reprojection_jacobian(T, xyz[inl], cam), (proj - uv)[inl].ravel(),
+                              np.repeat(uv[inl], 2, axis=0), max(cam.size))
     log.info("pooled views: %d views, %d of %d matches inliers, RMS %.2f px, moved %.3f deg %.3f m, %.1f s",
              len(poses), pnp.inliers, uv.shape[0], pnp.rmse_px, d_rot, d_pos, timings["refine"])
     return Refinement(True, None, pnp.pose, pnp.rmse_px, pnp.inliers / max(uv.shape[0], 1), pnp.inliers,
