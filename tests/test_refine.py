@@ -455,7 +455,7 @@ def test_pose_sigmas_count_an_error_that_a_tile_shares(rng):
         e = errors()
         reported.append(sigmas(J, e - J @ (fit @ e), uv, 2000))  # the residuals left by the fit
     sigma_r, sigma_t = np.median(reported, axis=0)
-    # measured 0.88 / 0.90 of the actual scatter: the fit's residuals keep a little less than the errors
+    # measured 0.91 / 0.94 of the actual scatter: the residuals left by the fit are a little smaller than the errors
     assert 0.75 < sigma_r / actual_r < 1.15 and 0.75 < sigma_t / actual_t < 1.15
     e = errors()
     r = e - J @ (fit @ e)
