@@ -12,7 +12,8 @@ Four scenes by default (intersection 2, straight-road 1, campus 1, plaza 2; --sc
 1280x720, 1 M points);
 the offset's direction is random with the scene's seed. With --real, the real cases of
 those sources instead, each started 1 deg / 0.2 m off its ground truth (the issue's
-protocol): does the refinement move back towards it? Prints each run and the means. With
+protocol): does the refinement move back towards it? Prints each run (end error, RMS px, the reported 1-sigma
+and the end error in multiples of it, seconds) and the means. With
 --baseline (edges), every run is repeated right after with stop 12's line features (one coarse-to-fine
 schedule, nearest edges of any direction and polarity) and the two times' median ratio is printed.
 """
@@ -48,8 +49,10 @@ def run(renderer, camera, photo, init, truth, opts, label: str, start: str, time
     if times is not None:
         times.append(elapsed)
     e = (r.pose.rotation_error_deg(truth), r.pose.centre_error_m(truth)) if r.success else (np.nan, np.nan)
+    # the reported 1-sigma, and how many of it the error is
     print(f"| {label} | {start} | {init.rotation_error_deg(truth):.2f} deg {init.centre_error_m(truth):.2f} m | "
-          f"{e[0]:.3f} deg {e[1]:.3f} m | {r.rms_px:.2f} | {elapsed:.1f} |", flush=True)
+          f"{e[0]:.3f} deg {e[1]:.3f} m | {r.rms_px:.2f} | {r.sigma_rot_deg:.4f} deg {r.sigma_trans_m:.4f} m "
+          f"({e[0] / r.sigma_rot_deg:.1f}x, {e[1] / r.sigma_trans_m:.1f}x) | {elapsed:.1f} |", flush=True)
     return e
 
 
