@@ -271,8 +271,9 @@ class Renderer:
     def render_device(self, camera: Camera, pose: Pose, options: RenderOptions | None = None):
         """Launch the kernels; results stay in device buffers. Returns (buffers, rendered camera, radius)."""
         # No CUDA graph capture: each render's pose and shading are launch arguments, which a graph would need
-        # in device memory, and the three or four launches of a view cost little beside its kernels (H200, 4K
-        # from 20 M points: 1.26 ms a render, of which the kernels take 1.24; benchmarks/RESULTS.md, stop 5)
+        # in device memory, and a view's launches (a fill and three to seven kernels) cost little beside its
+        # kernels (H200, 4K from 20 M points at r = 3, three kernels: 1.26 ms a render, of which the kernels take
+        # 1.24; benchmarks/RESULTS.md, stop 5)
         wp = self.wp
         opts = options or self.options
         cam = camera if opts.scale == 1.0 else camera.scaled(opts.scale)
