@@ -52,7 +52,6 @@ def sigmas(J: np.ndarray, r: np.ndarray, uv_px: np.ndarray, image_side_px: int) 
     times the result (benchmarks/RESULTS.md, stop 18). Under T <- exp(rho, phi) T the centre moves by -R^T rho,
     so its covariance has the rho block's eigenvalues.
     """
-    m = J.shape[0]
     try:
         A_inv = np.linalg.inv(J.T @ J)
     except np.linalg.LinAlgError:
@@ -62,12 +61,12 @@ def sigmas(J: np.ndarray, r: np.ndarray, uv_px: np.ndarray, image_side_px: int) 
     tiles = int(tile.max()) + 1
     per_tile = np.zeros((tiles, 6))
     np.add.at(per_tile, tile.ravel(), J * r[:, None])
-    clustered = A_inv @ (per_tile.T @ per_tile) @ A_inv * tiles / max(tiles - 1, 1)
-    independent = A_inv * float(np.sum(r**2) / max(m - 6, 1))
-    out = []
-    for block in (slice(3, 6), slice(0, 3)):
-        covs = [c[block, block] for c in (independent, clustered)]
-        if not all(np.all(np.isfinite(c)) for c in covs):
-            return float("inf"), float("inf")
-        out.append(max(float(np.sqrt(max(np.max(np.linalg.eigvalsh(c)), 0.0))) for c in covs))
-    return float(np.degrees(out[0])), out[1]
+    covs = (A_inv * float(np.sum(r**2) / max(J.shape[0] - 6, 1)),  # independent residuals
+            A_inv @ (per_tile.T @ per_tile) @ A_inv * tiles / max(tiles - 1, 1))  # shared within a tile
+    if not all(np.all(np.isfinite(c)) for c in covs):
+        return float("inf"), float("inf")
+
+    def largest_sd(block: slice) -> float:
+        return max(float(np.sqrt(max(np.max(np.linalg.eigvalsh(c[block, block])), 0.0))) for c in covs)
+
+    return float(np.degrees(largest_sd(slice(3, 6)))), largest_sd(slice(0, 3))
