@@ -3,6 +3,7 @@
     python benchmarks/bench_accuracy.py synth --presets intersection,straight-road --seeds 1,2,3 --positions 3
     python benchmarks/bench_accuracy.py synth --size 1280x1024 --points 3000000 --device cuda
     python benchmarks/bench_accuracy.py real --sources hku-mlcc --positions 0,1,2 [--pitches 0,12]
+    python benchmarks/bench_accuracy.py real --sources hku-mlcc --positions 0,1,2 --no-views-features
     python benchmarks/bench_accuracy.py synth --positions 3 --refine-method edges  # line features instead
 
 Synthetic: per run the rotation and centre errors, the stage whose pose was kept, and
@@ -127,10 +128,12 @@ def main() -> None:
     ap.add_argument("--pitches", default="", help="virtual camera pitches (deg), default the options'")
     ap.add_argument("--refine-method", default=RefineOptions.method, choices=REFINE_METHODS,
                     help="refinement of clouds with colour or intensity (geometry-only clouds: pooled views)")
+    ap.add_argument("--no-views-features", action="store_true",
+                    help="pooled views without their feature-metric alignment (the stop 18 refinement)")
     args = ap.parse_args()
     kw = {"pitches_deg": tuple(float(p) for p in args.pitches.split(","))} if args.pitches else {}
     opts = RegisterOptions(initial=InitialGuessOptions(matcher=args.matcher, **kw),
-                           refine=RefineOptions(method=args.refine_method))
+                           refine=RefineOptions(method=args.refine_method, views_features=not args.no_views_features))
     groups = synth(args, opts) if args.what == "synth" else real(args, opts)
     header()
     for label, rows in groups.items():

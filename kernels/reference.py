@@ -223,3 +223,34 @@ def point_to_line(points: np.ndarray, R: np.ndarray, t: np.ndarray, fx: float, f
                   -(normal[:, 0] * fx * xc[:, 0] + normal[:, 1] * fy * xc[:, 1]) / zs**2], 1)
     J = np.concatenate([g, np.cross(xc, g)], 1)
     return np.where(front, r, 0.0), np.where(front[:, None], J, 0.0)
+
+
+def feature_residual(points: np.ndarray, R: np.ndarray, t: np.ndarray, fx: float, fy: float, cx: float, cy: float,
+                     sx: float, sy: float, feats: np.ndarray, grad_x: np.ndarray, grad_y: np.ndarray,
+                     reference: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Residuals (N, C), Jacobian (N, C, 6) and inside flags (N,) of
+    roadreg.kernels.feature_residual.feature_residual, float64; maps are (h, w, C)."""
+    xc = np.asarray(points, np.float64) @ np.asarray(R, np.float64).T + t
+    z = xc[:, 2]
+    zs = np.where(z >= 1e-3, z, 1.0)
+    mx = (fx * xc[:, 0] / zs + cx + 0.5) * sx - 0.5
+    my = (fy * xc[:, 1] / zs + cy + 0.5) * sy - 0.5
+    h, w = feats.shape[:2]
+    inside = (z >= 1e-3) & (mx >= 0) & (my >= 0) & (mx < w - 1) & (my < h - 1)
+    x0 = np.where(inside, np.floor(mx), 0).astype(np.int64)
+    y0 = np.where(inside, np.floor(my), 0).astype(np.int64)
+    ax = (np.where(inside, mx, 0) - x0)[:, None]
+    ay = (np.where(inside, my, 0) - y0)[:, None]
+
+    def bilinear(m: np.ndarray) -> np.ndarray:
+        m = np.asarray(m, np.float64)
+        return ((1 - ax) * (1 - ay) * m[y0, x0] + ax * (1 - ay) * m[y0, x0 + 1]
+                + (1 - ax) * ay * m[y0 + 1, x0] + ax * ay * m[y0 + 1, x0 + 1])
+
+    r = bilinear(feats) - reference
+    zero = np.zeros_like(zs)
+    g_u = np.stack([sx * fx / zs, zero, -sx * fx * xc[:, 0] / zs**2], 1)
+    g_v = np.stack([zero, sy * fy / zs, -sy * fy * xc[:, 1] / zs**2], 1)
+    dm = np.stack([np.concatenate([g, np.cross(xc, g)], 1) for g in (g_u, g_v)], 1)  # (N, 2, 6)
+    J = bilinear(grad_x)[:, :, None] * dm[:, None, 0] + bilinear(grad_y)[:, :, None] * dm[:, None, 1]
+    return (np.where(inside[:, None], r, 0.0), np.where(inside[:, None, None], J, 0.0), inside)

@@ -1,7 +1,5 @@
 """Refinement by pooled views: the jittered poses, the reprojection Jacobian, convergence on a geometry-only
 cloud, and failure with a reason."""
-import dataclasses
-
 import numpy as np
 import pytest
 
@@ -9,9 +7,6 @@ from roadreg.errors import InputError
 from roadreg.pose import Pose, se3_exp
 from roadreg.refine import RefineOptions, refine
 from roadreg.refine.views import jittered_poses, reprojection_jacobian
-from roadreg.render import Renderer
-from roadreg.render.fill import fill_holes
-from roadreg.synth import SynthOptions, generate_scene
 
 
 def test_jittered_poses_spread_around_the_start_as_asked():
@@ -47,28 +42,28 @@ def test_reprojection_jacobian_matches_finite_differences(rng):
     assert np.allclose(J, numeric, rtol=1e-5, atol=1e-3)
 
 
-@pytest.fixture(scope="module")
-def shaded_scene():
-    """A geometry-only cloud, the 'photo' its own shaded view at the truth: the machinery free of a modality gap."""
-    s = generate_scene("intersection", 1, SynthOptions(width=960, height=540, points=600_000, distortion=False))
-    renderer = Renderer(dataclasses.replace(s.cloud, rgb=None, intensity=None), device="cpu")
-    view = renderer.render(s.camera, s.pose)
-    start = s.pose.perturbed(np.r_[0.0, 0.0, 0.0, np.radians(1.0) * np.array([0.6, 0.0, 0.8])])
-    T = start.T_world_from_cam.copy()
-    T[:3, 3] += [0.15, -0.1, 0.05]
-    return s, renderer, fill_holes(view.gray, view.valid), Pose(np.linalg.inv(T))
-
-
 def test_pooled_views_bring_a_geometry_only_pose_back(shaded_scene):
     s, renderer, photo, start = shaded_scene
     assert start.rotation_error_deg(s.pose) > 0.99 and start.centre_error_m(s.pose) > 0.18
-    out = refine(renderer, s.camera, photo, start, RefineOptions(method="views", views=4))
+    out = refine(renderer, s.camera, photo, start, RefineOptions(method="views", views=4, views_features=False))
     assert out.success, out.reason
-    # from 1 deg / 0.19 m: measured 0.075 deg / 0.022 m from 3,794 inliers of 4 views (2.6 px RMS: keypoints of
+    # from 1 deg / 0.19 m: measured 0.082 deg / 0.025 m from 3,347 inliers of 4 views (2.6 px RMS: keypoints of
     # XFeat's grid); one view alone ends 0.2-0.4 deg off
     assert out.pose.rotation_error_deg(s.pose) < 0.2 and out.pose.centre_error_m(s.pose) < 0.06
     assert out.samples > 2000 and out.inlier_fraction > 0.6 and out.rms_px < 3.5
     assert 0 < out.sigma_rot_deg < 0.05 and 0 < out.sigma_trans_m < 0.02
+    assert set(out.timings_s) == {"refine"}
+
+
+def test_pooled_views_end_with_the_feature_metric_alignment(shaded_scene):
+    s, renderer, photo, start = shaded_scene
+    out = refine(renderer, s.camera, photo, start, RefineOptions(method="views", views=4))
+    assert out.success, out.reason
+    # measured 0.052 deg / 0.015 m (the PnP alone 0.082 deg / 0.025 m); the report is the alignment's: its samples
+    # and their misalignment in px
+    assert out.pose.rotation_error_deg(s.pose) < 0.1 and out.pose.centre_error_m(s.pose) < 0.04
+    assert 0 < out.timings_s["features"] < out.timings_s["refine"]
+    assert out.samples > 3000 and out.inlier_fraction > 0.9 and out.rms_px < 2.0
 
 
 def test_pooled_views_fail_with_a_reason(shaded_scene):
@@ -107,6 +102,6 @@ def test_registration_keeps_the_pooled_views_pose_on_its_own_evidence(shaded_sce
     monkeypatch.setattr(reg_module._SimilarityCheck, "__call__", lambda self, pose, opts: next(scores))
     out = register(renderer, s.camera, photo, s.pose.centre_world,
                    RegisterOptions(refine=RefineOptions(method="photometric", views=4)))
-    assert out.success and out.stage == "refine" and out.refinement.samples > 2000
+    assert out.success and out.stage == "refine" and out.refinement.samples > 2000 and out.refinement.success
     assert out.similarity == 0.1  # reported for the pose kept
     assert out.pose.rotation_error_deg(s.pose) < 0.2 < start.rotation_error_deg(s.pose)

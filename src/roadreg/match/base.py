@@ -1,9 +1,12 @@
-"""What every matcher returns: keypoints with descriptors per image, and index pairs between two images."""
+"""What every matcher returns: keypoints with descriptors per image, and index pairs between two images; and
+the dense descriptor map of one image that a network gives before keypoints are picked."""
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import numpy as np
+
+from roadreg.sampling import sample_at
 
 
 @dataclass(frozen=True)
@@ -58,3 +61,36 @@ def mutual_nearest(desc0: np.ndarray, desc1: np.ndarray, min_similarity: float =
         d_second = np.sqrt(np.maximum(2 + 2 * top2[:, 1], 0))
         keep &= d_best < max_ratio * d_second
     return Matches(idx0[keep].astype(np.int64), best01[keep].astype(np.int64), sim[idx0[keep], best01[keep]].astype(np.float32))
+
+
+@dataclass(frozen=True)
+class DenseFeatures:
+    """A descriptor on every cell of a coarse grid over one image, with its spatial derivatives.
+
+    A cell covers 1 / cells_per_px pixels; cell centres sit as in an area resize, so pixel u lies at
+    cell (u + 0.5) * sx - 0.5."""
+
+    feats: np.ndarray  # (h, w, C) float32, L2-normalised per cell
+    grad_x: np.ndarray  # (h, w, C) float32, d feats / d cell column (central differences)
+    grad_y: np.ndarray  # (h, w, C) float32, d feats / d cell row
+    cells_per_px: tuple[float, float]  # (sx, sy)
+
+    @classmethod
+    def from_map(cls, feats_chw: np.ndarray, image_size: tuple[int, int]) -> DenseFeatures:
+        """From a (C, h, w) network map over an image of image_size (width, height) pixels."""
+        f = np.asarray(feats_chw, np.float32)
+        f = np.ascontiguousarray((f / np.maximum(np.linalg.norm(f, axis=0, keepdims=True), 1e-6)).transpose(1, 2, 0))
+        _, h, w = feats_chw.shape
+        return cls(f, np.gradient(f, axis=1), np.gradient(f, axis=0), (w / image_size[0], h / image_size[1]))
+
+    def at(self, uv_px: np.ndarray, grid: np.ndarray | None = None) -> np.ndarray:
+        """Bilinear samples (N, C) float32 of `grid` (feats, grad_x or grad_y; feats for None) at image pixels
+        (N, 2); descriptors are not renormalised; 0 off the map."""
+        grid = self.feats if grid is None else grid
+        sx, sy = self.cells_per_px
+        mx, my = (uv_px[:, 0] + 0.5) * sx - 0.5, (uv_px[:, 1] + 0.5) * sy - 0.5
+        c = grid.shape[2]
+        out = np.empty((uv_px.shape[0], c), np.float32)
+        for k in range(0, c, 4):  # cv2.remap takes up to 4 channels at a time
+            out[:, k:k + 4] = sample_at(np.ascontiguousarray(grid[:, :, k:k + 4]), mx, my).reshape(-1, min(4, c - k))
+        return out

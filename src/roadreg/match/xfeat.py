@@ -14,7 +14,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from roadreg.match.base import Features, Matches, mutual_nearest
+from roadreg.match.base import DenseFeatures, Features, Matches, mutual_nearest
 from roadreg.models import load_session
 from roadreg.sampling import sample_at
 
@@ -35,13 +35,24 @@ class XFeatMatcher:
     def __post_init__(self) -> None:
         self._session = load_session(self.model_path, inputs={"image": 4}, outputs=("feats", "keypoint_logits", "heatmap"))
 
-    def features(self, gray: np.ndarray, mask: np.ndarray | None = None) -> Features:
-        """Keypoints (in the input image's pixels) and 64-D descriptors of a (H, W) float image in [0, 1]."""
+    def _run(self, gray: np.ndarray) -> tuple[list[np.ndarray], int, int]:
+        """The network's outputs for a (H, W) float image in [0, 1], resized to (w32, h32), and that size."""
         h, w = gray.shape
         scale = min(1.0, self.max_side / max(h, w))
         h32, w32 = max(32, int(h * scale) // 32 * 32), max(32, int(w * scale) // 32 * 32)
         img = cv2.resize(np.asarray(gray, np.float32) * 255.0, (w32, h32), interpolation=cv2.INTER_AREA)
-        feats, logits, reliability = self._session.run(None, {"image": img[None, None]})
+        return self._session.run(None, {"image": img[None, None]}), w32, h32
+
+    def dense(self, gray: np.ndarray) -> DenseFeatures:
+        """The 64-D descriptor map of a (H, W) float image in [0, 1], one cell per 8x8 pixels of the network's
+        input (the image resized so that its longer side is at most max_side)."""
+        (feats, _, _), _, _ = self._run(gray)
+        return DenseFeatures.from_map(feats[0], (gray.shape[1], gray.shape[0]))
+
+    def features(self, gray: np.ndarray, mask: np.ndarray | None = None) -> Features:
+        """Keypoints (in the input image's pixels) and 64-D descriptors of a (H, W) float image in [0, 1]."""
+        h, w = gray.shape
+        (feats, logits, reliability), w32, h32 = self._run(gray)
         heat = _keypoint_heatmap(logits[0])  # (h32, w32)
         local_max = cv2.dilate(heat, np.ones((5, 5), np.uint8))
         ys, xs = np.nonzero((heat == local_max) & (heat > self.detection_threshold))

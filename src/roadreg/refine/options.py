@@ -10,7 +10,7 @@ from roadreg.match import MATCHERS
 from roadreg.render import RenderOptions
 
 
-REFINE_METHODS = ("photometric", "edges", "views")
+REFINE_METHODS = ("photometric", "edges", "views", "features")
 PHOTOMETRIC_AT = ("points", "pixels")
 
 
@@ -18,7 +18,8 @@ PHOTOMETRIC_AT = ("points", "pixels")
 class RefineOptions:
     # photometric: the view's texture aligned with the photo (direct alignment); edges: point-to-line on photo
     # edges; views: one PnP on the matches of views rendered around the pose (roadreg.refine.views, for clouds
-    # without colour or intensity). Whole registration of the five textured presets (3 M points, stop 13):
+    # without colour or intensity); features: the view's dense XFeat descriptors aligned with the photo's
+    # (roadreg.refine.features). Whole registration of the five textured presets (3 M points, stop 13):
     # photometric 0.029 deg / 0.016 m on average, edges 0.026 deg / 0.016 m; on the 1 M suite's intersection
     # runs edges 0.057 deg against 0.025 (benchmarks/RESULTS.md)
     method: str = "photometric"
@@ -111,6 +112,27 @@ class RefineOptions:
     views_matcher: str = "auto"  # photo-to-view matcher (roadreg.match)
     views_ransac_px: float = 8.0  # PnP inlier threshold at a 1280 px working side, scaled with it
     views_min_inliers: int = 100  # the pooled PnP needs this many inliers
+    # the pooled views end with the feature-metric alignment from their pose (when it fails, the PnP's pose
+    # stands). On hku-mlcc from 1 deg / 0.2 m, 8 cases x 3 jitter seeds: mean 0.465 -> 0.314 deg, median 0.444 ->
+    # 0.280 deg, centres 0.165 -> 0.131 m (benchmarks/RESULTS.md, stop 19)
+    views_features: bool = True
+    # features: samples on a grid of this step (px at the working size) where the view's descriptors change more
+    # than at this quantile of the grid, at most features_samples of them, lifted features_lifts times at most.
+    # On the 24 hku-mlcc runs above, 8 lifts ended at a mean of 0.331 deg and a channel scale of 0.1 at 0.316
+    # (against 0.314); the network's map at twice the working size at 0.32 instead of 0.21 (probe, seed 0)
+    features_stride_px: int = 4
+    features_change_quantile: float = 0.5
+    features_samples: int = 4000
+    features_lifts: int = 4
+    features_f_scale: float = 0.2  # robust loss scale of one descriptor channel (unit descriptors of 64 channels)
+    features_rounds: int = 15  # linearised solves per lift at most (ends earlier when the pose stops moving)
+    features_max_nfev: int = 20  # evaluations of each solve at most
+    features_tol: float = 1e-8  # SciPy ftol = xtol of each solve
+    # a sample whose descriptors place it within this (px) is an inlier (a cell is 8 px); fewer than
+    # features_min_inliers of them fails the refinement: on a blank photo 4 % were, by chance; on hku-mlcc's photos
+    # 44-50 %, on a shaded view of the cloud itself 97 %
+    features_inlier_px: float = 4.0
+    features_min_inliers: float = 0.25
     # every method's pose must stay this close to the start, which the initial guess verified: a local refinement
     # that moves further has left the start's basin (from 1 deg / 0.2 m the line features' coarse starts took
     # two single sweeps 13.8 and 15.4 deg off; benchmarks/RESULTS.md, stop 17)
@@ -152,6 +174,13 @@ class RefineOptions:
         if not self.views_ransac_px > 0 or self.views_min_inliers < 6:
             raise InputError(f"need views_ransac_px > 0 and views_min_inliers >= 6 (PnP needs them), got "
                              f"{self.views_ransac_px}, {self.views_min_inliers}")
+        if (self.features_stride_px < 1 or not 0 <= self.features_change_quantile < 1
+                or self.features_samples < self.min_samples or self.features_lifts < 1 or self.features_max_nfev < 1
+                or self.features_rounds < 1
+                or not (self.features_f_scale > 0 and self.features_tol > 0 and self.features_inlier_px > 0)
+                or not 0 <= self.features_min_inliers < 1):
+            raise InputError("features options: need stride >= 1, change quantile in [0, 1), samples >= min_samples, "
+                             "lifts, rounds and max_nfev >= 1, f_scale, tol and inlier_px > 0, min_inliers in [0, 1)")
         if self.edges not in EDGE_METHODS:
             raise InputError(f"unknown edge extractor {self.edges!r}; expected one of {', '.join(EDGE_METHODS)}")
         if self.edges == "onnx" and self.edge_model is None:

@@ -7,7 +7,9 @@ a few pixels off, some 50 inliers). Views rendered at poses jittered around the 
 the same structure with other keypoints; pooled, their hundreds of inliers average the scatter
 down: on hku-mlcc from 1 deg / 0.2 m off, one view's PnP ends 1.34 deg off on average (640 px), 12
 pooled views at 1280 px 0.39 deg; whole registration's median went from 1.13 to 0.41 deg
-(benchmarks/RESULTS.md, stop 11).
+(benchmarks/RESULTS.md, stop 11). What the pooled keypoints leave is a bias of each case
+(stop 17), so by default (options.views_features) the PnP's pose is then aligned by the view's
+dense descriptors, which do not depend on where keypoints sit (roadreg.refine.features).
 """
 from __future__ import annotations
 
@@ -15,6 +17,7 @@ import logging
 import os
 import time
 from concurrent.futures import ThreadPoolExecutor
+from dataclasses import replace
 
 import numpy as np
 
@@ -22,6 +25,7 @@ from roadreg.camera import Camera
 from roadreg.initial.pnp import solve_pnp, view_correspondences
 from roadreg.match import make_matcher
 from roadreg.pose import Pose
+from roadreg.refine.features import refine_features
 from roadreg.refine.geometry import moved, sigmas
 from roadreg.refine.options import RefineOptions
 from roadreg.refine.report import Refinement
@@ -85,5 +89,12 @@ def refine_views(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, ini
                               np.repeat(uv[inl], 2, axis=0), max(cam.size))
     log.info("pooled views: %d views, %d of %d matches inliers, RMS %.2f px, moved %.3f deg %.3f m, %.1f s",
              len(poses), pnp.inliers, uv.shape[0], pnp.rmse_px, d_rot, d_pos, timings["refine"])
-    return Refinement(True, None, pnp.pose, pnp.rmse_px, pnp.inliers / max(uv.shape[0], 1), pnp.inliers,
-                      sigma_r, sigma_t, cam.width / camera.width, timings)
+    pooled = Refinement(True, None, pnp.pose, pnp.rmse_px, pnp.inliers / max(uv.shape[0], 1), pnp.inliers,
+                        sigma_r, sigma_t, cam.width / camera.width, timings)
+    if not opts.views_features:
+        return pooled
+    aligned = refine_features(renderer, camera, photo_gray, pnp.pose, opts)
+    if not aligned.success:
+        log.info("pooled views: the feature-metric alignment failed (%s); the PnP pose stands", aligned.reason)
+        return pooled
+    return replace(aligned, timings_s={"refine": time.perf_counter() - t0, "features": aligned.timings_s["refine"]})

@@ -1,0 +1,124 @@
+"""Feature-metric refinement: the residual kernel vs its twin, the Jacobian vs finite differences, the dense
+map's cell convention, convergence on a geometry-only cloud and failure with a reason."""
+import numpy as np
+import pytest
+from conftest import warp_devices
+from roadreg.kernels import reference as ref
+
+from roadreg.errors import InputError
+from roadreg.match.base import DenseFeatures
+from roadreg.pose import Pose, se3_exp
+from roadreg.refine import RefineOptions, refine
+
+FX, FY, CX, CY = 500.0, 505.0, 319.5, 239.5  # a 640 x 480 pinhole camera
+SX = SY = 1.0 / 8.0  # one cell per 8 x 8 px: an 80 x 60 map
+
+
+def _points(rng, n):
+    """World points in front of the identity camera, some projecting off the map and some behind it."""
+    pts = np.c_[rng.uniform(-0.7, 0.7, (n, 2)) * 12.0, rng.uniform(4.0, 30.0, n)]
+    pts[: n // 10, 2] *= -1.0  # behind
+    return pts
+
+
+def _affine_maps(rng, channels=8):
+    """Maps linear in the cell coordinates: bilinear sampling and central differences are exact on them."""
+    y, x = np.mgrid[0:60, 0:80].astype(np.float64)
+    a, b, d = rng.normal(size=(3, channels))
+    feats = x[..., None] * a + y[..., None] * b + d
+    return feats, np.broadcast_to(a, feats.shape).copy(), np.broadcast_to(b, feats.shape).copy()
+
+
+@pytest.mark.parametrize("device", warp_devices())
+def test_feature_residual_kernel_matches_twin(device, rng):
+    import warp as wp
+    from roadreg.kernels.feature_residual import feature_residual
+
+    pts = _points(rng, 3000)
+    feats = rng.normal(size=(60, 80, 16))
+    gx, gy = np.gradient(feats, axis=1), np.gradient(feats, axis=0)
+    refs = rng.normal(size=(len(pts), 16))
+    R = se3_exp(np.r_[0, 0, 0, 0.05, -0.1, 0.02])[:3, :3]
+    t = np.array([0.2, -0.1, 0.5])
+    n, c = refs.shape
+    res = wp.zeros((n, c), dtype=float, device=device)
+    jac = wp.zeros((n, c, 6), dtype=float, device=device)
+    inside = wp.zeros(n, dtype=int, device=device)
+    f32 = [a.astype(np.float32) for a in (pts, R, t, feats, gx, gy, refs)]
+    wp.launch(kernel=feature_residual, dim=n,
+              inputs=[wp.array(f32[0], dtype=wp.vec3, device=device), wp.mat33(*f32[1].ravel()), wp.vec3(*f32[2]),
+                      FX, FY, CX, CY, SX, SY] + [wp.array(a, dtype=float, device=device) for a in f32[3:]],
+              outputs=[res, jac, inside], device=device)
+    r_ref, J_ref, in_ref = ref.feature_residual(*f32[:3], FX, FY, CX, CY, SX, SY, *f32[3:])
+    in_warp = inside.numpy().astype(bool)
+    # the random cases hold samples behind, off and on the map; a cell coordinate within float32 rounding of a
+    # cell's edge may fall either side, so the flags may differ on a handful
+    assert 0.3 * n < in_ref.sum() < 0.95 * n and np.count_nonzero(in_warp != in_ref) <= 3
+    both = in_warp & in_ref
+    assert np.abs(res.numpy()[both] - r_ref[both]).max() < 1e-4 * np.abs(r_ref).max()
+    assert np.abs(jac.numpy()[both] - J_ref[both]).max() < 1e-4 * np.abs(J_ref).max()
+    assert not res.numpy()[~in_warp].any() and not jac.numpy()[~in_warp].any()
+
+
+def test_feature_jacobian_matches_finite_differences(rng):
+    pts = _points(rng, 400)
+    feats, gx, gy = _affine_maps(rng)
+    refs = rng.normal(size=(len(pts), feats.shape[2]))
+    T = se3_exp(np.r_[0.1, -0.05, 0.2, 0.02, 0.03, -0.01])
+
+    def residual(delta):
+        Td = se3_exp(delta) @ T
+        return ref.feature_residual(pts, Td[:3, :3], Td[:3, 3], FX, FY, CX, CY, SX, SY, feats, gx, gy, refs)
+
+    r, J, inside = residual(np.zeros(6))
+    h = 1e-6
+    numeric = np.stack([(residual(h * e)[0] - residual(-h * e)[0]) / (2 * h) for e in np.eye(6)], 2)
+    assert inside.sum() > 200
+    # exact on affine maps up to the central difference's rounding: 1e-6 of the Jacobian's scale
+    assert np.abs(numeric[inside] - J[inside]).max() < 1e-6 * np.abs(J).max()
+
+
+def test_dense_map_cells_sit_as_in_an_area_resize():
+    """A map of 80 x 60 cells over a 640 x 480 image: cell (i, j) covers pixels 8i..8i+7, so its centre is at
+    pixel 8i + 3.5, and the map's own derivatives are one per cell."""
+    y, x = np.mgrid[0:60, 0:80].astype(np.float32)
+    dense = DenseFeatures.from_map(np.stack([x + 1.0, y + 1.0]), (640, 480))
+    assert dense.cells_per_px == (0.125, 0.125)
+    # from_map makes each cell a unit vector; the ratio of the two channels is then the cells' ratio
+    uv = np.array([[3.5, 3.5], [43.5, 83.5], [300.0, 200.0]])
+    at = dense.at(uv)
+    cell = (uv + 0.5) * 0.125 - 0.5
+    assert np.allclose(at[:, 1] / at[:, 0], (cell[:, 1] + 1) / (cell[:, 0] + 1), rtol=2e-3)
+    assert np.allclose(np.linalg.norm(dense.feats, axis=2), 1.0, atol=1e-6)
+    # derivatives are per cell: at cell (5, 10)'s centre, half the difference of its two neighbours
+    d = dense.at(np.array([[8 * 10 + 3.5, 8 * 5 + 3.5]]), dense.grad_x)[0]
+    assert np.allclose(d, (dense.feats[5, 11] - dense.feats[5, 9]) / 2, atol=1e-6)
+
+
+def test_features_bring_a_geometry_only_pose_back(shaded_scene):
+    s, renderer, photo, start = shaded_scene
+    out = refine(renderer, s.camera, photo, start, RefineOptions(method="features"))
+    assert out.success, out.reason
+    # from 1 deg / 0.19 m: measured 0.050 deg / 0.016 m, 97 % of the 4,000 samples within 4 px, 1.38 px RMS
+    assert out.pose.rotation_error_deg(s.pose) < 0.1 and out.pose.centre_error_m(s.pose) < 0.04
+    assert out.samples > 3000 and out.inlier_fraction > 0.9 and out.rms_px < 2.0
+    assert 0 < out.sigma_rot_deg < 0.05 and 0 < out.sigma_trans_m < 0.02
+
+
+def test_features_fail_with_a_reason(shaded_scene):
+    s, renderer, photo, start = shaded_scene
+    sky = Pose.from_heading(s.pose.centre_world, 0.0, -89.0, 0.0)  # looking straight up: nothing to lift
+    out = refine(renderer, s.camera, photo, sky, RefineOptions(method="features", work_side=480))
+    assert not out.success and out.pose is None and "pixels of the view show the cloud" in out.reason
+    blank = np.full(photo.shape, 0.5, np.float32)
+    flat = refine(renderer, s.camera, blank, start, RefineOptions(method="features", work_side=480))
+    # a blank photo's map still varies a little (the network's borders): 4 % of the samples fit by chance
+    assert not flat.success and flat.pose is None and "samples within 4.0 px" in flat.reason
+
+
+def test_features_options_are_checked():
+    for bad in ({"features_stride_px": 0}, {"features_change_quantile": 1.0}, {"features_samples": 10},
+                {"features_lifts": 0}, {"features_f_scale": 0.0}, {"features_inlier_px": -1.0},
+                {"features_min_inliers": 1.0}):
+        with pytest.raises(InputError, match="features options"):
+            RefineOptions(**bad)
