@@ -105,3 +105,21 @@ def test_registration_keeps_the_pooled_views_pose_on_its_own_evidence(shaded_sce
     assert out.success and out.stage == "refine" and out.refinement.samples > 2000 and out.refinement.success
     assert out.similarity == 0.1  # reported for the pose kept
     assert out.pose.rotation_error_deg(s.pose) < 0.2 < start.rotation_error_deg(s.pose)
+
+
+def test_pooled_views_keep_their_pose_without_xfeat(shaded_scene, monkeypatch):
+    """Without the XFeat model the pooled views match with another network, and the alignment, which needs
+    XFeat's dense map, is left out: the PnP's pose is returned, not an error."""
+    import importlib
+
+    from roadreg.errors import ModelError
+
+    def missing(*args, **kwargs):
+        raise ModelError("model file not found", "xfeat.onnx")
+
+    monkeypatch.setattr(importlib.import_module("roadreg.refine.features"), "XFeatMatcher", missing)
+    s, renderer, photo, start = shaded_scene
+    out = refine(renderer, s.camera, photo, start, RefineOptions(method="views", views=2))
+    assert out.success, out.reason
+    assert set(out.timings_s) == {"refine"} and out.rms_px > 2.0  # the PnP's report: keypoints on XFeat's grid
+    assert out.pose.rotation_error_deg(s.pose) < 0.3

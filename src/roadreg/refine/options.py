@@ -205,10 +205,14 @@ class RefineOptions:
                                    levels=self.shaded_levels)
 
     def load_models(self) -> None:
-        """Load the edge network these options name (edges hed or onnx with method edges) once for the
-        process, so that a missing or broken file is reported (ModelError) before any other work."""
+        """Load the networks these options name (the edge network of edges hed or onnx with method edges; XFeat
+        with method features) once for the process, so that a missing or broken file is reported (ModelError)
+        before any other work."""
         if self.method == "edges" and self.edges in ("hed", "onnx"):
             from roadreg.edges.learned import edge_network
 
             edge_network(self.edge_model if self.edges == "onnx" else None)
+        if self.method == "features":
+            from roadreg.match.xfeat import XFeatMatcher
 
+            XFeatMatcher()

@@ -22,6 +22,7 @@ from dataclasses import replace
 import numpy as np
 
 from roadreg.camera import Camera
+from roadreg.errors import ModelError
 from roadreg.initial.pnp import solve_pnp, view_correspondences
 from roadreg.match import make_matcher
 from roadreg.pose import Pose
@@ -93,7 +94,11 @@ def refine_views(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, ini
                         sigma_r, sigma_t, cam.width / camera.width, timings)
     if not opts.views_features:
         return pooled
-    aligned = refine_features(renderer, camera, photo_gray, pnp.pose, opts)
+    try:
+        aligned = refine_features(renderer, camera, photo_gray, pnp.pose, opts)
+    except ModelError as exc:  # the pooled views fall back to other matchers without XFeat; so does this
+        log.warning("pooled views: no feature-metric alignment without XFeat (%s); the PnP pose stands", exc)
+        return pooled
     if not aligned.success:
         log.info("pooled views: the feature-metric alignment failed (%s); the PnP pose stands", aligned.reason)
         return pooled
