@@ -127,7 +127,8 @@ def main() -> None:
     ap.add_argument("--sources", default="")
     ap.add_argument("--pitches", default="", help="virtual camera pitches (deg), default the options'")
     ap.add_argument("--refine-method", default=RefineOptions.method, choices=REFINE_METHODS,
-                    help="refinement of clouds with colour or intensity (geometry-only clouds: pooled views)")
+                    help="refinement of clouds with colour or intensity (geometry-only clouds: pooled views, then "
+                         "the feature-metric alignment)")
     ap.add_argument("--no-views-features", action="store_true",
                     help="pooled views without their feature-metric alignment (the stop 18 refinement)")
     args = ap.parse_args()

@@ -139,7 +139,7 @@ def registration_options(f):
         click.option("--no-refine", is_flag=True, help="Stop after the initial guess."),
         click.option("--refine-method", type=click.Choice(REFINE_METHODS), default=RefineOptions.method,
                      show_default=True, help="Refinement of clouds with colour or intensity (geometry-only clouds: "
-                     "pooled views)."),
+                     "pooled views, then the feature-metric alignment)."),
         click.option("--edges", type=click.Choice(EDGE_METHODS), default=RefineOptions.edges, show_default=True,
                      help="Edge extractor of the edges refinement (onnx: the network at --edge-model)."),
         click.option("--edge-model", type=click.Path(dir_okay=False),

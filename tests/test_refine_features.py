@@ -117,8 +117,11 @@ def test_features_fail_with_a_reason(shaded_scene):
 
 
 def test_features_options_are_checked():
-    for bad in ({"features_stride_px": 0}, {"features_change_quantile": 1.0}, {"features_samples": 10},
-                {"features_lifts": 0}, {"features_f_scale": 0.0}, {"features_inlier_px": -1.0},
-                {"features_min_inliers": 1.0}):
-        with pytest.raises(InputError, match="features options"):
+    for bad, named in (({"features_stride_px": 0}, "features_stride_px"),
+                       ({"features_change_quantile": 1.0}, "features_change_quantile"),
+                       ({"features_samples": 10}, "features_samples"), ({"features_lifts": 0}, "features_lifts"),
+                       ({"features_rounds": 0}, "features_rounds"), ({"features_f_scale": 0.0}, "features_f_scale"),
+                       ({"features_inlier_px": -1.0}, "features_inlier_px"),
+                       ({"features_min_inliers": 1.0}, "features_min_inliers")):
+        with pytest.raises(InputError, match=f"features options: need [^;]*{named}"):
             RefineOptions(**bad)

@@ -174,13 +174,19 @@ class RefineOptions:
         if not self.views_ransac_px > 0 or self.views_min_inliers < 6:
             raise InputError(f"need views_ransac_px > 0 and views_min_inliers >= 6 (PnP needs them), got "
                              f"{self.views_ransac_px}, {self.views_min_inliers}")
-        if (self.features_stride_px < 1 or not 0 <= self.features_change_quantile < 1
-                or self.features_samples < self.min_samples or self.features_lifts < 1 or self.features_max_nfev < 1
-                or self.features_rounds < 1
-                or not (self.features_f_scale > 0 and self.features_tol > 0 and self.features_inlier_px > 0)
-                or not 0 <= self.features_min_inliers < 1):
-            raise InputError("features options: need stride >= 1, change quantile in [0, 1), samples >= min_samples, "
-                             "lifts, rounds and max_nfev >= 1, f_scale, tol and inlier_px > 0, min_inliers in [0, 1)")
+        features_checks = {
+            "features_stride_px >= 1": self.features_stride_px >= 1,
+            "features_change_quantile in [0, 1)": 0 <= self.features_change_quantile < 1,
+            "features_samples >= min_samples": self.features_samples >= self.min_samples,
+            "features_lifts, features_rounds and features_max_nfev >= 1":
+                min(self.features_lifts, self.features_rounds, self.features_max_nfev) >= 1,
+            "features_f_scale, features_tol and features_inlier_px > 0":
+                min(self.features_f_scale, self.features_tol, self.features_inlier_px) > 0,
+            "features_min_inliers in [0, 1)": 0 <= self.features_min_inliers < 1,
+        }
+        failed = [rule for rule, ok in features_checks.items() if not ok]
+        if failed:
+            raise InputError(f"features options: need {'; '.join(failed)}")
         if self.edges not in EDGE_METHODS:
             raise InputError(f"unknown edge extractor {self.edges!r}; expected one of {', '.join(EDGE_METHODS)}")
         if self.edges == "onnx" and self.edge_model is None:

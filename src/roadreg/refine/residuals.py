@@ -79,7 +79,8 @@ class EdgeResiduals(_Samples):
         from roadreg.kernels.edge_residual import point_to_line
 
         def compute():
-            self.wp.launch(kernel=point_to_line, dim=self.n, inputs=self._pose_args(delta, T0) + [self._q0, self._normal],
+            self.wp.launch(kernel=point_to_line, dim=self.n,
+                           inputs=self._pose_args(delta, T0) + [self._q0, self._normal],
                            outputs=[self._res, self._jac], device=self.device)
             return (self._res.numpy()[self.active].astype(np.float64),
                     self._jac.numpy()[self.active].astype(np.float64))
