@@ -64,6 +64,10 @@ def test_pooled_views_end_with_the_feature_metric_alignment(shaded_scene):
     assert out.pose.rotation_error_deg(s.pose) < 0.1 and out.pose.centre_error_m(s.pose) < 0.04
     assert 0 < out.timings_s["features"] < out.timings_s["refine"]
     assert out.samples > 3000 and out.inlier_fraction > 0.9 and out.rms_px < 2.0
+    # the 1-sigma is the larger of the alignment's (measured 0.014 deg / 0.004 m) and the PnP's (0.020 / 0.006)
+    pnp = refine(renderer, s.camera, photo, start, RefineOptions(method="views", views=4, views_features=False))
+    assert out.sigma_rot_deg == pytest.approx(pnp.sigma_rot_deg)
+    assert out.sigma_trans_m == pytest.approx(pnp.sigma_trans_m)
 
 
 def test_pooled_views_fail_with_a_reason(shaded_scene):

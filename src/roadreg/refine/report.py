@@ -16,7 +16,8 @@ class Refinement:
     samples: int = 0  # associated edge samples at the end
     # 1-sigma rotation and camera-centre uncertainty of the fit, largest axis (roadreg.refine.geometry.sigmas):
     # residuals may share an error within an image tile, but a bias of the whole view is not seen, so it is a
-    # floor: errors were 1-13 times it on converged synthetic runs (benchmarks/RESULTS.md, stop 18)
+    # floor: errors were 1-13 times it on converged synthetic runs (benchmarks/RESULTS.md, stop 18); the feature-metric
+    # alignment's was 6-59 times below the rotation error on hku-mlcc (stop 19), so the pooled views report the larger
     sigma_rot_deg: float = float("inf")
     sigma_trans_m: float = float("inf")
     work_scale: float = 1.0  # working image size / camera size

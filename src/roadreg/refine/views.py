@@ -102,4 +102,9 @@ def refine_views(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, ini
     if not aligned.success:
         log.info("pooled views: the feature-metric alignment failed (%s); the PnP pose stands", aligned.reason)
         return pooled
-    return replace(aligned, timings_s={"refine": time.perf_counter() - t0, "features": aligned.timings_s["refine"]})
+    # the alignment's own 1-sigma sees neither the case's bias nor which local optimum it ended in: on hku-mlcc
+    # the errors were 6-59 times its rotation sigma and 30-300 times its centre sigma, against 1.6-9.4 times the
+    # pooled PnP's (benchmarks/RESULTS.md, stops 18 and 19), so the larger of the two is reported
+    return replace(aligned, sigma_rot_deg=max(aligned.sigma_rot_deg, pooled.sigma_rot_deg),
+                   sigma_trans_m=max(aligned.sigma_trans_m, pooled.sigma_trans_m),
+                   timings_s={"refine": time.perf_counter() - t0, "features": aligned.timings_s["refine"]})
