@@ -72,7 +72,31 @@ def test_rpy_round_trip(rng):
 
 def test_rotation_angle_deg():
     assert np.isclose(rotation_angle_deg(so3_exp([0, 0.1, 0]), np.eye(3)), np.degrees(0.1))
+    assert np.isclose(rotation_angle_deg(so3_exp([0, 0, 3.0]), np.eye(3)), np.degrees(3.0))
+    assert np.isclose(rotation_angle_deg(so3_exp([1e-7, 0, 0]), np.eye(3)), np.degrees(1e-7), rtol=1e-6)
     assert rotation_angle_deg(np.eye(3), np.eye(3)) == 0.0
+
+
+def test_rotation_angle_of_a_matrix_orthonormal_to_5e_7(rng):
+    """hku-mlcc's ground truth is orthonormal to 5e-7; arccos of the trace read it as 0.056 deg from itself."""
+    R = random_rotation(rng) * (1 - 5e-7)
+    assert rotation_angle_deg(R, R) < 1e-4
+    assert np.isclose(rotation_angle_deg(so3_exp([0, 0.003, 0]) @ R, R), np.degrees(0.003), rtol=1e-3)
+
+
+def test_pose_replaces_a_nearly_orthonormal_rotation_keeping_the_centre(rng):
+    R = random_rotation(rng)
+    centre = np.array([3.0, -2.0, 1.5])
+    T = np.eye(4)
+    T[:3, :3] = R + 3e-6 * rng.normal(size=(3, 3))
+    T[:3, 3] = -T[:3, :3] @ centre
+    pose = Pose(T)
+    assert np.abs(pose.R.T @ pose.R - np.eye(3)).max() < 1e-14
+    assert np.abs(pose.R - R).max() < 2e-5
+    assert np.allclose(pose.centre_world, centre, atol=1e-12)
+    exact = np.eye(4)
+    exact[:3, :3] = R
+    assert np.array_equal(Pose(exact).T_cam_from_world, exact)
 
 
 def test_pose_from_heading_looks_where_it_says():

@@ -82,9 +82,19 @@ def se3_log(T: np.ndarray) -> np.ndarray:
 
 
 def rotation_angle_deg(R_a: np.ndarray, R_b: np.ndarray) -> float:
-    """Angle (deg) of R_a @ R_b^T, the rotation taking b to a."""
+    """Angle (deg) of R_a @ R_b^T, the rotation taking b to a.
+
+    From its sine and cosine together: arccos of the trace alone reads a matrix that is orthonormal to
+    5e-7 (ground truth written with six to eight digits) as 0.06 deg away from itself."""
     R = np.asarray(R_a, dtype=np.float64) @ np.asarray(R_b, dtype=np.float64).T
-    return float(np.degrees(np.arccos(np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0))))
+    sine = 0.5 * np.linalg.norm([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    return float(np.degrees(np.arctan2(sine, (np.trace(R) - 1.0) / 2.0)))
+
+
+def nearest_rotation(R: np.ndarray) -> np.ndarray:
+    """The rotation (3, 3) nearest to R in the Frobenius norm (R must have det > 0)."""
+    U, _, Vt = np.linalg.svd(np.asarray(R, dtype=np.float64))
+    return U @ Vt
 
 
 def quat_wxyz_from_matrix(R: np.ndarray) -> np.ndarray:
@@ -166,7 +176,9 @@ def check_rotation(R: np.ndarray, tol: float = 1e-6, what: str = "rotation") -> 
 
 @dataclass(frozen=True)
 class Pose:
-    """A camera pose as `T_cam_from_world` (4x4 float64): X_cam = T @ X_world."""
+    """A camera pose as `T_cam_from_world` (4x4 float64): X_cam = T @ X_world.
+
+    A rotation within 1e-5 of orthonormal is replaced by the nearest rotation, the camera centre kept."""
 
     T_cam_from_world: np.ndarray
 
@@ -176,8 +188,13 @@ class Pose:
             raise PoseError(f"T_cam_from_world must be 4x4, got shape {T.shape}")
         if not np.allclose(T[3], [0.0, 0.0, 0.0, 1.0], atol=1e-9):
             raise PoseError(f"last row of T_cam_from_world must be [0, 0, 0, 1], got {T[3].tolist()}")
-        check_rotation(T[:3, :3], tol=1e-5, what="rotation of T_cam_from_world")
+        R = check_rotation(T[:3, :3], tol=1e-5, what="rotation of T_cam_from_world")
         T = T.copy()
+        if np.abs(R.T @ R - np.eye(3)).max() > 1e-12:
+            # files hold a few digits; refinement composes on T and its convergence tests measure 0.002 deg
+            centre = -np.linalg.solve(R, T[:3, 3])
+            T[:3, :3] = nearest_rotation(R)
+            T[:3, 3] = -T[:3, :3] @ centre
         T.setflags(write=False)
         object.__setattr__(self, "T_cam_from_world", T)
 
