@@ -4,6 +4,7 @@
     python benchmarks/bench_accuracy.py synth --size 1280x1024 --points 3000000 --device cuda
     python benchmarks/bench_accuracy.py real --sources hku-mlcc --positions 0,1,2 [--pitches 0,12]
     python benchmarks/bench_accuracy.py real --sources hku-mlcc --positions 0,1,2 --no-views-features
+    python benchmarks/bench_accuracy.py real --sources hku-mlcc --positions 0,1,2 --views-pnp-runs 1
     python benchmarks/bench_accuracy.py synth --positions 3 --refine-method edges  # line features instead
 
 Synthetic: per run the rotation and centre errors, the stage whose pose was kept, and
@@ -131,10 +132,13 @@ def main() -> None:
                          "the feature-metric alignment)")
     ap.add_argument("--no-views-features", action="store_true",
                     help="pooled views without their feature-metric alignment (the stop 18 refinement)")
+    ap.add_argument("--views-pnp-runs", type=int, default=RefineOptions.views_pnp_runs,
+                    help="robust PnP runs averaged on the pooled views' matches (1: stop 19's single run)")
     args = ap.parse_args()
     kw = {"pitches_deg": tuple(float(p) for p in args.pitches.split(","))} if args.pitches else {}
     opts = RegisterOptions(initial=InitialGuessOptions(matcher=args.matcher, **kw),
-                           refine=RefineOptions(method=args.refine_method, views_features=not args.no_views_features))
+                           refine=RefineOptions(method=args.refine_method, views_features=not args.no_views_features,
+                                                 views_pnp_runs=args.views_pnp_runs))
     groups = synth(args, opts) if args.what == "synth" else real(args, opts)
     header()
     for label, rows in groups.items():

@@ -33,6 +33,28 @@ def test_pnp_recovers_a_pose_through_outliers_at_utm_coordinates(rng):
     assert res.rmse_px < 1.0 and res.spread > 0.5
 
 
+def test_pnp_runs_average_the_consenting_poses_deterministically(rng):
+    camera = Camera(1280, 720, [[900.0, 0, 640.2], [0, 901.0, 359.6], [0, 0, 1]])
+    truth = Pose.from_heading(ORIGIN + [3.0, -2.0, 8.0], 37.0, 18.0, 0.4)
+    uv = rng.uniform([0, 0], [1280, 720], (400, 2))
+    rays = camera.unproject(uv)
+    xyz_world = (rays * (rng.uniform(5.0, 60.0, 400) / rays[:, 2])[:, None] - truth.t) @ truth.R
+    noisy = uv + rng.normal(0, 1.5, uv.shape)
+    outliers = rng.random(400) < 0.5
+    noisy[outliers] = rng.uniform([0, 0], [1280, 720], (outliers.sum(), 2))
+    one = solve_pnp(noisy, xyz_world, camera, ORIGIN, 6.0)
+    six = solve_pnp(noisy, xyz_world, camera, ORIGIN, 6.0, runs=6)
+    again = solve_pnp(noisy, xyz_world, camera, ORIGIN, 6.0, runs=6)
+    assert six.success and np.array_equal(six.pose.T_cam_from_world, again.pose.T_cam_from_world)
+    assert six.pose.rotation_error_deg(truth) < 0.1 and six.pose.centre_error_m(truth) < 0.1
+    # the statistics are those of the averaged pose
+    proj, _ = camera.project((xyz_world - ORIGIN) @ six.pose.R.T + six.pose.t + six.pose.R @ ORIGIN)
+    err = np.linalg.norm(proj - noisy, axis=1)
+    assert six.inliers == int((err < 6.0).sum())
+    assert np.isclose(six.rmse_px, np.sqrt(np.mean(err[err < 6.0] ** 2)))
+    assert abs(six.inliers - one.inliers) <= 0.05 * one.inliers
+
+
 def test_pnp_fails_with_too_few_points():
     res = solve_pnp(np.zeros((4, 2)), np.zeros((4, 3)), Camera(64, 48, [[50.0, 0, 32], [0, 50, 24], [0, 0, 1]]),
                     np.zeros(3), 3.0)

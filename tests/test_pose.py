@@ -3,8 +3,8 @@ import pytest
 
 from roadreg.errors import PoseError
 from roadreg.pose import (
-    Pose, compose, invert, matrix_from_quat_wxyz, matrix_from_rpy, quat_wxyz_from_matrix, rotation_angle_deg,
-    rpy_from_matrix, se3_exp, se3_log, so3_exp, so3_log, transform_points,
+    Pose, compose, invert, matrix_from_quat_wxyz, matrix_from_rpy, mean_pose, quat_wxyz_from_matrix,
+    rotation_angle_deg, rpy_from_matrix, se3_exp, se3_log, so3_exp, so3_log, transform_points,
 )
 
 
@@ -82,6 +82,18 @@ def test_rotation_angle_of_a_matrix_orthonormal_to_5e_7(rng):
     R = random_rotation(rng) * (1 - 5e-7)
     assert rotation_angle_deg(R, R) < 1e-4
     assert np.isclose(rotation_angle_deg(so3_exp([0, 0.003, 0]) @ R, R), np.degrees(0.003), rtol=1e-3)
+
+
+def test_mean_pose_of_symmetric_turns_and_offsets(rng):
+    base = Pose.from_Rt(random_rotation(rng), rng.normal(size=3))
+    axis = rng.normal(size=3)
+    axis *= np.radians(0.5) / np.linalg.norm(axis)
+    offset = np.array([0.2, -0.1, 0.05])
+    turned = [Pose.from_Rt(so3_exp(s * axis) @ base.R, -(so3_exp(s * axis) @ base.R) @ (base.centre_world + s * offset))
+              for s in (1, -1)]
+    mean = mean_pose(turned)
+    assert mean.rotation_error_deg(base) < 1e-9 and mean.centre_error_m(base) < 1e-12
+    assert np.isclose(mean_pose(turned[:1]).rotation_error_deg(turned[0]), 0.0, atol=1e-9)
 
 
 def test_pose_replaces_a_nearly_orthonormal_rotation_keeping_the_centre(rng):

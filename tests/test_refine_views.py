@@ -89,6 +89,8 @@ def test_views_options_are_checked():
         RefineOptions(views_matcher="superglue")
     with pytest.raises(InputError, match="views_min_inliers"):
         RefineOptions(views_min_inliers=3)
+    with pytest.raises(InputError, match="views_pnp_runs >= 1, got 8.0, 100, 0"):
+        RefineOptions(views_pnp_runs=0)
 
 
 def test_registration_keeps_the_pooled_views_pose_on_its_own_evidence(shaded_scene, monkeypatch):

@@ -275,6 +275,14 @@ class Pose:
         return float(np.linalg.norm(self.centre_world - other.centre_world))
 
 
+def mean_pose(poses: list["Pose"]) -> "Pose":
+    """The pose with the chordal mean of the rotations (the nearest rotation to their sum) and the mean of
+    the camera centres (world frame)."""
+    R = nearest_rotation(sum(p.R for p in poses))
+    centre = np.mean([p.centre_world for p in poses], axis=0)
+    return Pose.from_Rt(R, -R @ centre)
+
+
 def invert(T: np.ndarray) -> np.ndarray:
     """Inverse of a 4x4 rigid transform."""
     T = np.asarray(T, dtype=np.float64)

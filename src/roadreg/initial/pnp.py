@@ -8,9 +8,12 @@ import numpy as np
 
 from roadreg.camera import Camera
 from roadreg.match import Features, Matches
-from roadreg.pose import Pose
+from roadreg.pose import Pose, mean_pose
 from roadreg.render import Renderer, RenderOptions, RenderResult
 from roadreg.render.fill import fill_holes
+
+
+CONSENSUS = 0.9  # runs of solve_pnp averaged: those with this fraction of the best run's inliers at least
 
 
 @dataclass(frozen=True)
@@ -44,14 +47,46 @@ def view_correspondences(renderer: Renderer, camera: Camera, pose: Pose, options
 
 
 def solve_pnp(uv_px: np.ndarray, xyz_world: np.ndarray, camera: Camera, origin_world: np.ndarray,
-              threshold_px: float) -> PnPResult:
-    """Robust PnP of photo pixels (M, 2) on world points (M, 3) seen by `camera` (its distortion included)."""
+              threshold_px: float, runs: int = 1) -> PnPResult:
+    """Robust PnP of photo pixels (M, 2) on world points (M, 3) seen by `camera` (its distortion included).
+
+    With runs > 1, RANSAC runs that often from other random states; the poses of the runs that keep at least
+    CONSENSUS of the best run's inliers are averaged. Cross-modal matches leave a flat valley of poses that
+    explain them about equally well: RANSAC's pick in it changes with the order of the matches (0.46-1.00
+    deg off on one hku-mlcc case at 686-720 inliers), and the mean lies nearer its middle."""
     m = uv_px.shape[0]
     if m < 6:
         return PnPResult(False, f"only {m} matches with a 3D point (PnP needs 6)", None, matches=m)
     obj = np.ascontiguousarray(xyz_world - origin_world)  # metres near zero: well-conditioned
     img = np.ascontiguousarray(uv_px, dtype=np.float64)
     dist = camera.dist if camera.dist.size else None
+    found, reason = [], None
+    for state in range(runs):
+        run = _ransac_lm(obj, img, camera, dist, threshold_px, state)
+        if isinstance(run, str):
+            reason = run
+        else:
+            found.append(run)
+    if not found:
+        return PnPResult(False, reason, None, matches=m)
+    best = max(inl.size for _, inl in found)
+    T_cam_from_local = mean_pose([pose for pose, inl in found if inl.size >= CONSENSUS * best]).T_cam_from_world
+    inl = _inliers(obj, img, camera, dist, T_cam_from_local, threshold_px)
+    if inl.size < 6:
+        return PnPResult(False, "the refined pose keeps fewer than 6 inliers", None, matches=m)
+    hull = cv2.convexHull(img[inl].astype(np.float32))
+    spread = float(cv2.contourArea(hull)) / (camera.width * camera.height)
+    proj, _ = cv2.projectPoints(obj[inl], *_rvec_tvec(T_cam_from_local), camera.K, dist)
+    rmse = float(np.sqrt(np.mean(np.sum((proj.reshape(-1, 2) - img[inl]) ** 2, axis=1))))
+    T_local_from_world = np.eye(4)
+    T_local_from_world[:3, 3] = -np.asarray(origin_world, np.float64)
+    return PnPResult(True, None, Pose(T_cam_from_local @ T_local_from_world), int(inl.size), spread, rmse, m)
+
+
+def _ransac_lm(obj: np.ndarray, img: np.ndarray, camera: Camera, dist: np.ndarray | None, threshold_px: float,
+               state: int) -> tuple[Pose, np.ndarray] | str:
+    """One USAC/MAGSAC run from random state `state`, then Levenberg-Marquardt on its inliers: the pose
+    (T_cam_from_local) and its inliers' indices, or why it failed."""
     params = cv2.UsacParams()
     params.threshold = float(threshold_px)
     params.confidence = 0.9999
@@ -59,26 +94,29 @@ def solve_pnp(uv_px: np.ndarray, xyz_world: np.ndarray, camera: Camera, origin_w
     params.score = cv2.SCORE_METHOD_MAGSAC
     params.loMethod = cv2.LOCAL_OPTIM_SIGMA
     params.sampler = cv2.SAMPLING_UNIFORM
+    params.randomGeneratorState = state
     try:
         # this overload also returns the camera matrix, so it needs a writable copy
         ok, _, rvec, tvec, inl = cv2.solvePnPRansac(obj, img, camera.K.copy(), dist, params=params)
     except cv2.error as exc:
-        return PnPResult(False, f"PnP failed ({str(exc).splitlines()[0][:80]})", None, matches=m)
+        return f"PnP failed ({str(exc).splitlines()[0][:80]})"
     if not ok or inl is None or len(inl) < 6:
-        return PnPResult(False, "robust PnP found no consistent pose", None, matches=m)
+        return "robust PnP found no consistent pose"
     inl = inl.ravel()
     rvec, tvec = cv2.solvePnPRefineLM(obj[inl], img[inl], camera.K, dist, rvec, tvec)
-    proj, _ = cv2.projectPoints(obj, rvec, tvec, camera.K, dist)
+    pose = Pose.from_rvec_tvec(rvec.ravel(), tvec.ravel())
+    return pose, _inliers(obj, img, camera, dist, pose.T_cam_from_world, threshold_px)
+
+
+def _rvec_tvec(T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """OpenCV's (rvec (3, 1), tvec (3,)) of a 4x4 transform."""
+    return cv2.Rodrigues(np.ascontiguousarray(T[:3, :3]))[0], np.ascontiguousarray(T[:3, 3])
+
+
+def _inliers(obj: np.ndarray, img: np.ndarray, camera: Camera, dist: np.ndarray | None, T: np.ndarray,
+             threshold_px: float) -> np.ndarray:
+    """Indices of the points in front of the camera T (T_cam_from_local) that project within the threshold."""
+    proj, _ = cv2.projectPoints(obj, *_rvec_tvec(T), camera.K, dist)
     err = np.linalg.norm(proj.reshape(-1, 2) - img, axis=1)
-    R = cv2.Rodrigues(rvec)[0]
-    in_front = (obj @ R.T + tvec.ravel())[:, 2] > 0
-    inl = np.flatnonzero((err < threshold_px) & in_front)
-    if inl.size < 6:
-        return PnPResult(False, "the refined pose keeps fewer than 6 inliers", None, matches=m)
-    hull = cv2.convexHull(img[inl].astype(np.float32))
-    spread = float(cv2.contourArea(hull)) / (camera.width * camera.height)
-    rmse = float(np.sqrt(np.mean(err[inl] ** 2)))
-    T_cam_from_local = Pose.from_rvec_tvec(rvec.ravel(), tvec.ravel()).T_cam_from_world
-    T_local_from_world = np.eye(4)
-    T_local_from_world[:3, 3] = -np.asarray(origin_world, np.float64)
-    return PnPResult(True, None, Pose(T_cam_from_local @ T_local_from_world), int(inl.size), spread, rmse, m)
+    in_front = (obj @ T[:3, :3].T + T[:3, 3])[:, 2] > 0
+    return np.flatnonzero((err < threshold_px) & in_front)

@@ -112,6 +112,9 @@ class RefineOptions:
     views_matcher: str = "auto"  # photo-to-view matcher (roadreg.match)
     views_ransac_px: float = 8.0  # PnP inlier threshold at a 1280 px working side, scaled with it
     views_min_inliers: int = 100  # the pooled PnP needs this many inliers
+    # robust PnP runs on the pooled matches, from other random states; the poses of those with 90 % of the best
+    # run's inliers are averaged (roadreg.initial.pnp.solve_pnp)
+    views_pnp_runs: int = 12
     # the pooled views end with the feature-metric alignment from their pose (when it fails, the PnP's pose
     # stands). On hku-mlcc from 1 deg / 0.2 m, 8 cases x 3 jitter seeds: mean 0.465 -> 0.314 deg, median 0.444 ->
     # 0.280 deg, centres 0.165 -> 0.131 m (benchmarks/RESULTS.md, stop 19)
@@ -171,9 +174,9 @@ class RefineOptions:
                              f"{self.views_jitter_m} m, {self.views_jitter_deg} deg")
         if self.views_matcher not in MATCHERS:
             raise InputError(f"unknown matcher {self.views_matcher!r}; expected one of {', '.join(MATCHERS)}")
-        if not self.views_ransac_px > 0 or self.views_min_inliers < 6:
-            raise InputError(f"need views_ransac_px > 0 and views_min_inliers >= 6 (PnP needs them), got "
-                             f"{self.views_ransac_px}, {self.views_min_inliers}")
+        if not self.views_ransac_px > 0 or self.views_min_inliers < 6 or self.views_pnp_runs < 1:
+            raise InputError(f"need views_ransac_px > 0, views_min_inliers >= 6 (PnP needs them) and views_pnp_runs "
+                             f">= 1, got {self.views_ransac_px}, {self.views_min_inliers}, {self.views_pnp_runs}")
         features_checks = {
             "features_stride_px >= 1": self.features_stride_px >= 1,
             "features_change_quantile in [0, 1)": 0 <= self.features_change_quantile < 1,

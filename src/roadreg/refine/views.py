@@ -7,7 +7,9 @@ a few pixels off, some 50 inliers). Views rendered at poses jittered around the 
 the same structure with other keypoints; pooled, their hundreds of inliers average the scatter
 down: on hku-mlcc from 1 deg / 0.2 m off, one view's PnP ends 1.34 deg off on average (640 px), 12
 pooled views at 1280 px 0.39 deg; whole registration's median went from 1.13 to 0.41 deg
-(benchmarks/RESULTS.md, stop 11). What the pooled keypoints leave is a bias of each case
+(benchmarks/RESULTS.md, stop 11). The pooled matches leave a flat valley of poses that explain
+them about equally well, so the robust PnP runs several times (options.views_pnp_runs) and the
+consenting runs' poses are averaged (stop 20). What the pooled keypoints leave is a bias of each case
 (stop 17), so by default (options.views_features) the PnP's pose is then aligned by the view's
 dense descriptors, which do not depend on where keypoints sit (roadreg.refine.features).
 """
@@ -74,7 +76,7 @@ def refine_views(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, ini
     uv = np.concatenate([f[0] for f in found])
     xyz = np.concatenate([f[1] for f in found])
     threshold = opts.views_ransac_px * max(cam.size) / 1280.0
-    pnp = solve_pnp(uv, xyz, cam, renderer.cloud.origin, threshold)
+    pnp = solve_pnp(uv, xyz, cam, renderer.cloud.origin, threshold, opts.views_pnp_runs)
     timings = {"refine": time.perf_counter() - t0}
     if not pnp.success:
         return Refinement(False, f"pooled views: {pnp.reason}", None, timings_s=timings)
