@@ -113,7 +113,8 @@ class RefineOptions:
     views_ransac_px: float = 8.0  # PnP inlier threshold at a 1280 px working side, scaled with it
     views_min_inliers: int = 100  # the pooled PnP needs this many inliers
     # robust PnP runs on the pooled matches, from other random states; the poses of those with 90 % of the best
-    # run's inliers are averaged (roadreg.initial.pnp.solve_pnp)
+    # run's inliers are averaged (roadreg.initial.pnp.solve_pnp). hku-mlcc whole registration, 24 runs: median
+    # 0.318 -> 0.239 deg, 0.130 -> 0.114 m against one run (benchmarks/RESULTS.md, stop 20)
     views_pnp_runs: int = 12
     # the pooled views end with the feature-metric alignment from their pose (when it fails, the PnP's pose
     # stands). On hku-mlcc from 1 deg / 0.2 m, 8 cases x 3 jitter seeds: mean 0.465 -> 0.314 deg, median 0.444 ->
