@@ -277,7 +277,7 @@ class Pose:
 
 def mean_pose(poses: list["Pose"]) -> "Pose":
     """The pose with the chordal mean of the rotations (the nearest rotation to their sum) and the mean of
-    the camera centres (world frame)."""
+    the camera centres (world frame) of one or more poses that lie within a few degrees of each other."""
     R = nearest_rotation(sum(p.R for p in poses))
     centre = np.mean([p.centre_world for p in poses], axis=0)
     return Pose.from_Rt(R, -R @ centre)
