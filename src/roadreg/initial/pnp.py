@@ -71,13 +71,12 @@ def solve_pnp(uv_px: np.ndarray, xyz_world: np.ndarray, camera: Camera, origin_w
         return PnPResult(False, reason, None, matches=m)
     best = max(inl.size for _, inl in found)
     T_cam_from_local = mean_pose([pose for pose, inl in found if inl.size >= CONSENSUS * best]).T_cam_from_world
-    inl = _inliers(obj, img, camera, dist, T_cam_from_local, threshold_px)
+    inl, err = _inliers(obj, img, camera, dist, T_cam_from_local, threshold_px)
     if inl.size < 6:
         return PnPResult(False, "the refined pose keeps fewer than 6 inliers", None, matches=m)
     hull = cv2.convexHull(img[inl].astype(np.float32))
     spread = float(cv2.contourArea(hull)) / (camera.width * camera.height)
-    proj, _ = cv2.projectPoints(obj[inl], *_rvec_tvec(T_cam_from_local), camera.K, dist)
-    rmse = float(np.sqrt(np.mean(np.sum((proj.reshape(-1, 2) - img[inl]) ** 2, axis=1))))
+    rmse = float(np.sqrt(np.mean(err[inl] ** 2)))
     T_local_from_world = np.eye(4)
     T_local_from_world[:3, 3] = -np.asarray(origin_world, np.float64)
     return PnPResult(True, None, Pose(T_cam_from_local @ T_local_from_world), int(inl.size), spread, rmse, m)
@@ -105,18 +104,15 @@ def _ransac_lm(obj: np.ndarray, img: np.ndarray, camera: Camera, dist: np.ndarra
     inl = inl.ravel()
     rvec, tvec = cv2.solvePnPRefineLM(obj[inl], img[inl], camera.K, dist, rvec, tvec)
     pose = Pose.from_rvec_tvec(rvec.ravel(), tvec.ravel())
-    return pose, _inliers(obj, img, camera, dist, pose.T_cam_from_world, threshold_px)
-
-
-def _rvec_tvec(T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """OpenCV's (rvec (3, 1), tvec (3,)) of a 4x4 transform."""
-    return cv2.Rodrigues(np.ascontiguousarray(T[:3, :3]))[0], np.ascontiguousarray(T[:3, 3])
+    return pose, _inliers(obj, img, camera, dist, pose.T_cam_from_world, threshold_px)[0]
 
 
 def _inliers(obj: np.ndarray, img: np.ndarray, camera: Camera, dist: np.ndarray | None, T: np.ndarray,
-             threshold_px: float) -> np.ndarray:
-    """Indices of the points in front of the camera T (T_cam_from_local) that project within the threshold."""
-    proj, _ = cv2.projectPoints(obj, *_rvec_tvec(T), camera.K, dist)
+             threshold_px: float) -> tuple[np.ndarray, np.ndarray]:
+    """Indices of the points in front of the camera T (T_cam_from_local) that project within the threshold, and
+    every point's reprojection error (px)."""
+    rvec = cv2.Rodrigues(np.ascontiguousarray(T[:3, :3]))[0]
+    proj, _ = cv2.projectPoints(obj, rvec, np.ascontiguousarray(T[:3, 3]), camera.K, dist)
     err = np.linalg.norm(proj.reshape(-1, 2) - img, axis=1)
     in_front = (obj @ T[:3, :3].T + T[:3, 3])[:, 2] > 0
-    return np.flatnonzero((err < threshold_px) & in_front)
+    return np.flatnonzero((err < threshold_px) & in_front), err

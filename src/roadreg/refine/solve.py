@@ -24,7 +24,8 @@ def refine(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, initial: 
     """Refine `initial` (T_cam_from_world) against the photo (H, W) float gray in [0, 1] with the method of
     options.method: "photometric" (roadreg.refine.photometric), "edges" (line features, roadreg.refine.edges),
     "views" (pooled views, roadreg.refine.views) or "features" (feature-metric, roadreg.refine.features), with the
-    BLAS library on options.blas_threads threads meanwhile. A pose further than options.max_move_deg / max_move_m from `initial` is a failure: it left the start's basin."""
+    BLAS library on options.blas_threads threads meanwhile. A pose further than options.max_move_deg / max_move_m
+    from `initial` is a failure: it left the start's basin."""
     opts = options or RefineOptions()
     methods = {"photometric": refine_photometric, "views": refine_views, "edges": refine_edges,
                "features": refine_features}
