@@ -4,7 +4,8 @@ in two threads (--compare refine), the refinement on the BLAS library's own thre
 or the photometric schedule of stop 9 (10 solves a level, the finest lifted once) vs the current one (4 solves
 a coarse level, the finest lifted twice; --compare schedule: other poses, both errors), the photometric
 samples at the view's pixels vs at the cloud points they show (--compare samples: other poses, both errors),
-or on the CPU the renderer's per-pixel kernels in one launch vs in row bands on every core (--compare bands).
+or on the CPU the renderer's per-pixel kernels in one launch vs in row bands on every core (--compare bands),
+or onnxruntime's idle intra-op threads spinning (its default, kept) vs not (--compare spinning).
 
     python benchmarks/bench_register_time.py --device cuda --reps 3
     python benchmarks/bench_register_time.py --device cpu --presets campus --reps 2 --compare refine
@@ -12,6 +13,7 @@ or on the CPU the renderer's per-pixel kernels in one launch vs in row bands on 
     python benchmarks/bench_register_time.py --device cuda --reps 3 --compare schedule
     python benchmarks/bench_register_time.py --device cpu --presets campus,straight-road --compare bands
     python benchmarks/bench_register_time.py --device cpu --reps 2 --compare samples
+    python benchmarks/bench_register_time.py --device cpu --presets intersection,campus --reps 3 --compare spinning
 
 Seed 1 of each preset at 1280x1024 against 3 M points (the issue's size), from the
 scene's rough position. Both variants run in the same process, alternating, after one
@@ -23,6 +25,7 @@ both. Prints each run and a table of medians.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import statistics
 import time
 from dataclasses import replace
@@ -43,7 +46,8 @@ def main() -> None:
     ap.add_argument("--reps", type=int, default=2, help="runs of each variant per scene")
     ap.add_argument("--points", type=int, default=3_000_000)
     ap.add_argument("--size", default="1280x1024")
-    ap.add_argument("--compare", choices=("views", "refine", "blas", "schedule", "samples", "bands"), default="views")
+    ap.add_argument("--compare", choices=("views", "refine", "blas", "schedule", "samples", "bands", "spinning"),
+                    default="views")
     args = ap.parse_args()
     device = resolve_device(args.device)
     width, height = (int(v) for v in args.size.split("x"))
@@ -52,8 +56,8 @@ def main() -> None:
     for preset in args.presets.split(","):
         s = generate_scene(preset, 1, SynthOptions(width=width, height=height, points=args.points, device=device))
         by_threads = {threads: Renderer(s.cloud, device=device, cpu_threads=threads)
-                      for threads in {threads for _, threads in variants.values()}}
-        renderers = {name: by_threads[threads] for name, (_, threads) in variants.items()}
+                      for threads in {threads for _, threads, _ in variants.values()}}
+        renderers = {name: by_threads[threads] for name, (_, threads, _) in variants.items()}
         renderer = next(iter(renderers.values()))
         photo = to_gray_float(s.image_bgr)
         if not warm:
@@ -62,10 +66,11 @@ def main() -> None:
         times: dict[str, list[float]] = {name: [] for name in variants}
         poses, errors = {}, {}
         for _ in range(args.reps):
-            for name, (opts, _) in variants.items():
-                t0 = time.perf_counter()
-                reg = register(renderers[name], s.camera, photo, s.rough_position_world, opts)
-                times[name].append(time.perf_counter() - t0)
+            for name, (opts, _, spinning) in variants.items():
+                with _onnx_spinning(spinning):
+                    t0 = time.perf_counter()
+                    reg = register(renderers[name], s.camera, photo, s.rough_position_world, opts)
+                    times[name].append(time.perf_counter() - t0)
                 poses[name] = reg.pose.T_cam_from_world if reg.success else None
                 err = (f"{reg.pose.rotation_error_deg(s.pose):.3f} deg / {reg.pose.centre_error_m(s.pose):.3f} m"
                        if reg.success else "failed")
@@ -85,11 +90,37 @@ def main() -> None:
     print("\n".join(rows))
 
 
-def _variants(compare: str) -> dict[str, tuple[RegisterOptions, int | None]]:
-    """Two variants by name: their options and the renderer's cpu_threads."""
+def _variants(compare: str) -> dict[str, tuple[RegisterOptions, int | None, bool]]:
+    """Two variants by name: their options, the renderer's cpu_threads and whether onnxruntime's threads spin."""
     if compare == "bands":
-        return {"one launch": (RegisterOptions(), 1), "row bands": (RegisterOptions(), None)}
-    return {name: (opts, None) for name, opts in _option_variants(compare).items()}
+        return {"one launch": (RegisterOptions(), 1, True), "row bands": (RegisterOptions(), None, True)}
+    if compare == "spinning":
+        return {"threads spin (default)": (RegisterOptions(), None, True),
+                "no spinning": (RegisterOptions(), None, False)}
+    return {name: (opts, None, True) for name, opts in _option_variants(compare).items()}
+
+
+@contextlib.contextmanager
+def _onnx_spinning(spinning: bool):
+    """Sessions made inside spin their idle intra-op threads when `spinning` (onnxruntime's default, which
+    roadreg keeps), else not."""
+    if spinning:
+        yield
+        return
+    import onnxruntime as ort
+
+    default = ort.SessionOptions
+
+    class NoSpinning(default):
+        def __init__(self) -> None:
+            super().__init__()
+            self.add_session_config_entry("session.intra_op.allow_spinning", "0")
+
+    ort.SessionOptions = NoSpinning
+    try:
+        yield
+    finally:
+        ort.SessionOptions = default
 
 
 def _option_variants(compare: str) -> dict[str, RegisterOptions]:
