@@ -11,7 +11,8 @@ Synthetic: per run the rotation and centre errors, the stage whose pose was kept
 the cones' ground-distance errors (max / median / RMSE %); rough positions: the scene's
 own, then uniform +-2 m horizontally, +-0.5 m vertically. Real: rotation and centre
 errors against the case's ground truth. A success outside 5 deg / 2 m counts as wrong; within
-1 deg / 0.5 m is the real-data protocol's success (../shared/realdata/README.md).
+1 deg / 0.5 m is the real-data protocol's success (../shared/realdata/README.md). Times come with the
+machine yardstick (benchmarks/reference.py) read before and after the runs, and in units of it.
 """
 from __future__ import annotations
 
@@ -34,6 +35,7 @@ from roadreg.render import Renderer
 from roadreg.synth import SynthOptions, generate_scene
 
 from realcases import REALDATA, real_cases
+from reference import REFERENCE, yardstick_line, yardstick_s
 
 
 
@@ -64,7 +66,7 @@ def with_cones(renderer, scene, row: dict) -> dict:
     return row
 
 
-def summarise(label: str, rows: list[dict]) -> None:
+def summarise(label: str, rows: list[dict], yardstick: float) -> None:
     ok = [r for r in rows if r["success"]]
     right = [r for r in ok if r["rot_deg"] < 5 and r["centre_m"] < 2]
     close = sum(r["rot_deg"] < 1 and r["centre_m"] < 0.5 for r in ok)  # the real-data protocol's success
@@ -73,13 +75,14 @@ def summarise(label: str, rows: list[dict]) -> None:
     cones = [r["cones_rmse_pct"] for r in right if r.get("cones_rmse_pct") is not None]
     print(f"| {label} | {len(rows)} | {len(ok)} | {len(ok) - len(right)} | {close} | {mean('rot_deg', right):.3f} | "
           f"{med('rot_deg', right):.3f} | {mean('centre_m', right):.3f} | {med('centre_m', right):.3f} | "
-          f"{statistics.fmean(cones) if cones else float('nan'):.2f} | {med('time_s', rows):.1f} |", flush=True)
+          f"{statistics.fmean(cones) if cones else float('nan'):.2f} | {med('time_s', rows):.1f} | "
+          f"{med('time_s', rows) / yardstick:.1f} |", flush=True)
 
 
 def header() -> None:
     print("| set | runs | success | wrong | within 1 deg / 0.5 m | mean rot deg | median rot deg | mean centre m | "
-          "median centre m | mean cone RMSE % | median time s |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
+          "median centre m | mean cone RMSE % | median time s | median time in yardsticks |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
 
 
 def synth(args, opts: RegisterOptions) -> dict[str, list[dict]]:
@@ -134,15 +137,20 @@ def main() -> None:
                     help="pooled views without their feature-metric alignment (the stop 18 refinement)")
     ap.add_argument("--views-pnp-runs", type=int, default=RefineOptions.views_pnp_runs,
                     help="robust PnP runs averaged on the pooled views' matches (1: stop 19's single run)")
+    ap.add_argument("--reference", type=Path, default=REFERENCE, help="the reference renderer (machine yardstick)")
     args = ap.parse_args()
     kw = {"pitches_deg": tuple(float(p) for p in args.pitches.split(","))} if args.pitches else {}
     opts = RegisterOptions(initial=InitialGuessOptions(matcher=args.matcher, **kw),
                            refine=RefineOptions(method=args.refine_method, views_features=not args.no_views_features,
                                                  views_pnp_runs=args.views_pnp_runs))
+    device = resolve_device(args.device)
+    before = yardstick_s(device, args.reference)
     groups = synth(args, opts) if args.what == "synth" else real(args, opts)
+    after = yardstick_s(device, args.reference)
     header()
     for label, rows in groups.items():
-        summarise(label, rows)
+        summarise(label, rows, (before + after) / 2)
+    print(yardstick_line(before, after))
 
 
 if __name__ == "__main__":

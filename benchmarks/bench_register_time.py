@@ -20,7 +20,8 @@ scene's rough position. Both variants run in the same process, alternating, afte
 warm-up registration (kernel loads, the matcher's session); the poses must agree, since
 the threads change nothing but the order of work (BLAS threads: within 1e-9, their sums may be
 ordered differently); the schedules and the samples change the work, so there the error column shows
-both. Prints each run and a table of medians.
+both. Prints each run, a table of medians and the machine yardstick (benchmarks/reference.py) read before
+and after the runs.
 """
 from __future__ import annotations
 
@@ -29,6 +30,7 @@ import contextlib
 import statistics
 import time
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 
@@ -37,6 +39,8 @@ from roadreg.io.images import to_gray_float
 from roadreg.pipeline import RegisterOptions, register
 from roadreg.render import Renderer
 from roadreg.synth import SynthOptions, generate_scene
+
+from reference import REFERENCE, yardstick_line, yardstick_s
 
 
 def main() -> None:
@@ -48,11 +52,13 @@ def main() -> None:
     ap.add_argument("--size", default="1280x1024")
     ap.add_argument("--compare", choices=("views", "refine", "blas", "schedule", "samples", "bands", "spinning"),
                     default="views")
+    ap.add_argument("--reference", type=Path, default=REFERENCE, help="the reference renderer (machine yardstick)")
     args = ap.parse_args()
     device = resolve_device(args.device)
     width, height = (int(v) for v in args.size.split("x"))
     variants = _variants(args.compare)
     rows, warm = [], False
+    before = yardstick_s(device, args.reference)
     for preset in args.presets.split(","):
         s = generate_scene(preset, 1, SynthOptions(width=width, height=height, points=args.points, device=device))
         by_threads = {threads: Renderer(s.cloud, device=device, cpu_threads=threads)
@@ -83,11 +89,13 @@ def main() -> None:
         error = errors[next(iter(variants))] if same else " vs ".join(errors.values())
         rows.append(f"| {preset} 1 | {t_first:.2f} | {t_second:.2f} | {t_first / t_second:.2f}x | "
                     f"{'yes' if same else 'NO'} | {error} |")
+    after = yardstick_s(device, args.reference)
     first, second = variants
     print(f"\n{device}, medians of {args.reps} runs each, {args.size} / {args.points:,} points")
     print(f"| scene | {first} s | {second} s | ratio | same pose | error |")
     print("|---|---|---|---|---|---|")
     print("\n".join(rows))
+    print(yardstick_line(before, after))
 
 
 def _variants(compare: str) -> dict[str, tuple[RegisterOptions, int | None, bool]]:

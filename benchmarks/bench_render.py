@@ -12,12 +12,9 @@ Prints a Markdown table and, with --json, writes every number.
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import json
 import platform
-import statistics
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -28,36 +25,7 @@ from roadreg.device import init_warp, resolve_device
 from roadreg.pose import Pose
 from roadreg.render import RenderOptions, Renderer
 
-REFERENCE = Path(__file__).resolve().parents[2] / "shared" / "bench" / "reference_render.py"
-
-
-def load_reference(path: Path):
-    spec = importlib.util.spec_from_file_location("reference_render", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-def frustum_points(n: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
-    rng = np.random.default_rng(seed)
-    z = rng.uniform(5, 200, n).astype(np.float32)
-    x = (rng.uniform(-1, 1, n) * z * 0.9).astype(np.float32)
-    y = (rng.uniform(-0.2, 1, n) * z * 0.5).astype(np.float32)
-    return np.stack([x, y, z], 1), rng.uniform(0, 1, n).astype(np.float32)
-
-
-def timed(fn, wp, reps: int, runs: int) -> float:
-    """Median over runs of the mean seconds per call."""
-    fn()
-    wp.synchronize()
-    samples = []
-    for _ in range(runs):
-        t0 = time.perf_counter()
-        for _ in range(reps):
-            fn()
-        wp.synchronize()
-        samples.append((time.perf_counter() - t0) / reps)
-    return statistics.median(samples)
+from reference import REFERENCE, ReferenceRender, frustum_points, load_reference, timed
 
 
 def main() -> None:
@@ -89,26 +57,12 @@ def main() -> None:
         pts, vals = frustum_points(n)
         cloud = PointCloud(np.zeros(3), pts, intensity=vals)
         renderer = Renderer(cloud, device=device, cpu_threads=args.cpu_threads)
-        ref_pts = ref_vals = None
-        if ref is not None:
-            ref_pts = wp.array(pts, dtype=wp.vec3, device=device)
-            ref_vals = wp.array(vals, dtype=float, device=device)
         for size in args.sizes.split(","):
             W, H = (int(v) for v in size.split("x"))
             f = W * 0.8
             camera = Camera(W, H, [[f, 0, W / 2 - 0.5], [0, f, H / 2 - 0.5], [0, 0, 1]])
             pose = Pose(np.eye(4))
-            if ref is not None:
-                zb = wp.empty((H, W), dtype=wp.uint64, device=device)
-                out = wp.empty((H, W), dtype=float, device=device)
-                pm = wp.empty((H, W), dtype=wp.vec3, device=device)
-                R = wp.mat33(*np.eye(3, dtype=np.float32).ravel())
-                t = wp.vec3(0.0, 0.0, 0.0)
-
-                def ref_zbuf():
-                    zb.fill_(wp.uint64(0xFFFFFFFFFFFFFFFF))
-                    wp.launch(ref.project_zbuf, dim=n, inputs=[ref_pts, R, t, f, f, W / 2, H / 2, W, H, zb], device=device)
-
+            reference = ReferenceRender(ref, wp, pts, vals, W, H, f, device) if ref is not None else None
             opts_z = RenderOptions(mode="direct", xi=args.xi, appearance="intensity")
             buf, _, _ = renderer.render_device(camera, pose, opts_z)
 
@@ -124,20 +78,13 @@ def main() -> None:
             t_id = wp.vec3(0.0, 0.0, 0.0)
             reps = args.reps
             z_ours = timed(our_zbuf, wp, reps, args.runs)
-            z_ref = timed(ref_zbuf, wp, reps, args.runs) if ref is not None else float("nan")
+            z_ref = timed(reference.zbuffer, wp, reps, args.runs) if reference is not None else float("nan")
             for r in (int(v) for v in args.radii.split(",")):
                 opts = RenderOptions(radius=r, xi=args.xi, appearance="intensity", weights=args.weights,
                                      foreground=args.foreground)
                 ours = timed(lambda: renderer.render_device(camera, pose, opts), wp, reps, args.runs)
-                if ref is not None:
-                    def ref_full():
-                        ref_zbuf()
-                        wp.launch(ref.neighbor_render, dim=(H, W),
-                                  inputs=[zb, ref_pts, ref_vals, R, t, f, f, W / 2, H / 2, W, H, r, args.xi, out, pm],
-                                  device=device)
-                    theirs = timed(ref_full, wp, reps, args.runs)
-                else:
-                    theirs = float("nan")
+                theirs = (timed(lambda: reference.render(r, args.xi), wp, reps, args.runs) if reference is not None
+                          else float("nan"))
                 row = {"device": device, "device_name": name, "points": n, "size": size, "radius": r,
                        "foreground": args.foreground,
                        "ours_ms": ours * 1e3, "reference_ms": theirs * 1e3, "speedup": theirs / ours,

@@ -10,7 +10,7 @@ import time
 
 import numpy as np
 
-from bench_render import frustum_points
+from reference import frustum_points
 from roadreg.camera import Camera
 from roadreg.cloud import PointCloud
 from roadreg.device import init_warp, resolve_device

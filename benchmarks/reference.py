@@ -1,0 +1,102 @@
+"""../shared/bench/reference_render.py as the benchmarks use it: its renders on frustum points, and the machine
+yardstick, its time for one fixed render, which whole-registration timings quote beside their own.
+
+This machine's speed varies from day to day by a factor of three with unchanged code (benchmarks/RESULTS.md),
+so a registration time means little without a figure of the machine's speed taken in the same process.
+"""
+from __future__ import annotations
+
+import importlib.util
+import statistics
+import time
+from pathlib import Path
+
+import numpy as np
+
+REFERENCE = Path(__file__).resolve().parents[2] / "shared" / "bench" / "reference_render.py"
+# the yardstick's render and its time on this machine's quiet days (stops 4 and 14, RESULTS.md)
+YARDSTICK = {"points": 3_000_000, "width": 1280, "height": 1024, "radius": 3, "xi": 0.5}
+YARDSTICK_USUAL_S = (1.04, 1.18)
+
+
+def load_reference(path: Path = REFERENCE):
+    spec = importlib.util.spec_from_file_location("reference_render", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def frustum_points(n: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """n camera-frame points (n, 3) in a frustum 5-200 m deep, as the reference's own benchmark draws them, and
+    their intensities (n,)."""
+    rng = np.random.default_rng(seed)
+    z = rng.uniform(5, 200, n).astype(np.float32)
+    x = (rng.uniform(-1, 1, n) * z * 0.9).astype(np.float32)
+    y = (rng.uniform(-0.2, 1, n) * z * 0.5).astype(np.float32)
+    return np.stack([x, y, z], 1), rng.uniform(0, 1, n).astype(np.float32)
+
+
+def timed(fn, wp, reps: int, runs: int) -> float:
+    """Median over runs of the mean seconds per call, after one warm-up call."""
+    fn()
+    wp.synchronize()
+    samples = []
+    for _ in range(runs):
+        t0 = time.perf_counter()
+        for _ in range(reps):
+            fn()
+        wp.synchronize()
+        samples.append((time.perf_counter() - t0) / reps)
+    return statistics.median(samples)
+
+
+class ReferenceRender:
+    """The reference renderer's z-buffer and full render of camera-frame points (n, 3) with values (n,), seen
+    by a W x H pinhole camera of focal f at the identity pose."""
+
+    def __init__(self, ref, wp, pts: np.ndarray, vals: np.ndarray, width: int, height: int, f: float, device: str):
+        self.ref, self.wp, self.device = ref, wp, device
+        self.n, self.width, self.height, self.f = len(pts), width, height, f
+        self.pts = wp.array(pts, dtype=wp.vec3, device=device)
+        self.vals = wp.array(vals, dtype=float, device=device)
+        self.zb = wp.empty((height, width), dtype=wp.uint64, device=device)
+        self.out = wp.empty((height, width), dtype=float, device=device)
+        self.pm = wp.empty((height, width), dtype=wp.vec3, device=device)
+        self.R = wp.mat33(*np.eye(3, dtype=np.float32).ravel())
+        self.t = wp.vec3(0.0, 0.0, 0.0)
+
+    def zbuffer(self) -> None:
+        wp, W, H, f = self.wp, self.width, self.height, self.f
+        self.zb.fill_(wp.uint64(0xFFFFFFFFFFFFFFFF))
+        wp.launch(self.ref.project_zbuf, dim=self.n,
+                  inputs=[self.pts, self.R, self.t, f, f, W / 2, H / 2, W, H, self.zb], device=self.device)
+
+    def render(self, radius: int, xi: float) -> None:
+        W, H, f = self.width, self.height, self.f
+        self.zbuffer()
+        self.wp.launch(self.ref.neighbor_render, dim=(H, W),
+                       inputs=[self.zb, self.pts, self.vals, self.R, self.t, f, f, W / 2, H / 2, W, H, radius, xi,
+                               self.out, self.pm], device=self.device)
+
+
+def yardstick_s(device: str, path: Path = REFERENCE, reps: int = 2, runs: int = 3) -> float:
+    """Seconds of the reference renderer (at `path`) for the render YARDSTICK on `device` (median of runs of
+    reps renders)."""
+    from roadreg.device import init_warp
+
+    if not path.is_file():
+        raise SystemExit(f"{path}: no reference renderer there for the machine yardstick (pass --reference)")
+    wp = init_warp()
+    y = YARDSTICK
+    pts, vals = frustum_points(y["points"])
+    ref = ReferenceRender(load_reference(path), wp, pts, vals, y["width"], y["height"], y["width"] * 0.8, device)
+    return timed(lambda: ref.render(y["radius"], y["xi"]), wp, reps, runs)
+
+
+def yardstick_line(before_s: float, after_s: float) -> str:
+    """The yardstick's reading as the benchmarks print it."""
+    lo, hi = YARDSTICK_USUAL_S
+    y = YARDSTICK
+    return (f"machine yardstick (reference renderer, {y['points']:,} points, {y['width']}x{y['height']}, "
+            f"r = {y['radius']}): {before_s:.2f} s before the runs, {after_s:.2f} s after; "
+            f"{lo:.2f}-{hi:.2f} s on this machine's quiet days")
