@@ -150,7 +150,7 @@ def main() -> None:
     header()
     for label, rows in groups.items():
         summarise(label, rows, (before + after) / 2)
-    print(yardstick_line(before, after))
+    print(yardstick_line(before, after, device))
 
 
 if __name__ == "__main__":

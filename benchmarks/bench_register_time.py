@@ -95,7 +95,7 @@ def main() -> None:
     print(f"| scene | {first} s | {second} s | ratio | same pose | error |")
     print("|---|---|---|---|---|---|")
     print("\n".join(rows))
-    print(yardstick_line(before, after))
+    print(yardstick_line(before, after, device))
 
 
 def _variants(compare: str) -> dict[str, tuple[RegisterOptions, int | None, bool]]:

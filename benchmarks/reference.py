@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 REFERENCE = Path(__file__).resolve().parents[2] / "shared" / "bench" / "reference_render.py"
-# the yardstick's render and its time on this machine's quiet days (stops 4 and 14, RESULTS.md)
+# the yardstick's render and its time on the 2-core CPU's quiet days (stops 4 and 14, RESULTS.md)
 YARDSTICK = {"points": 3_000_000, "width": 1280, "height": 1024, "radius": 3, "xi": 0.5}
 YARDSTICK_USUAL_S = (1.04, 1.18)
 
@@ -93,10 +93,12 @@ def yardstick_s(device: str, path: Path = REFERENCE, reps: int = 2, runs: int = 
     return timed(lambda: ref.render(y["radius"], y["xi"]), wp, reps, runs)
 
 
-def yardstick_line(before_s: float, after_s: float) -> str:
-    """The yardstick's reading as the benchmarks print it."""
-    lo, hi = YARDSTICK_USUAL_S
+def yardstick_line(before_s: float, after_s: float, device: str) -> str:
+    """The yardstick's reading on `device` as the benchmarks print it (the quiet days' figure is the CPU's)."""
     y = YARDSTICK
-    return (f"machine yardstick (reference renderer, {y['points']:,} points, {y['width']}x{y['height']}, "
-            f"r = {y['radius']}): {before_s:.2f} s before the runs, {after_s:.2f} s after; "
-            f"{lo:.2f}-{hi:.2f} s on this machine's quiet days")
+    line = (f"machine yardstick (reference renderer on {device}, {y['points']:,} points, {y['width']}x{y['height']}, "
+            f"r = {y['radius']}): {before_s * 1e3:.4g} ms before the runs, {after_s * 1e3:.4g} ms after")
+    if device == "cpu":
+        lo, hi = YARDSTICK_USUAL_S
+        line += f"; {lo:.2f}-{hi:.2f} s on this 2-core machine's quiet days"
+    return line
