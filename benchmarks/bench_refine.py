@@ -15,16 +15,19 @@ those sources instead, each started 1 deg / 0.2 m off its ground truth (the issu
 protocol): does the refinement move back towards it? Prints each run (end error, RMS px, the reported 1-sigma
 and the end error in multiples of it, seconds) and the means. With
 --baseline (edges), every run is repeated right after with stop 12's line features (one coarse-to-fine
-schedule, nearest edges of any direction and polarity) and the two times' median ratio is printed.
+schedule, nearest edges of any direction and polarity) and the two times' median ratio is printed. The machine
+yardstick (benchmarks/reference.py) is read before and after the runs, and the median time given in its units.
 """
 from __future__ import annotations
 
 import argparse
 import dataclasses
 import time
+from pathlib import Path
 
 import numpy as np
 
+from roadreg.device import resolve_device
 from roadreg.io.images import to_gray_float
 from roadreg.refine import REFINE_METHODS, RefineOptions, refine
 from roadreg.refine.options import PHOTOMETRIC_AT
@@ -33,6 +36,7 @@ from roadreg.render.values import resolve_appearance
 from roadreg.synth import SynthOptions, generate_scene
 
 from realcases import real_cases
+from reference import REFERENCE, yardstick_line, yardstick_s
 
 SCENES = (("intersection", 2), ("straight-road", 1), ("campus", 1), ("plaza", 2))
 
@@ -69,7 +73,10 @@ def main() -> None:
     ap.add_argument("--scenes", default=",".join(f"{p}:{s}" for p, s in SCENES), help="synthetic preset:seed,...")
     ap.add_argument("--photometric-at", default=RefineOptions.photometric_at, choices=PHOTOMETRIC_AT,
                     help="photometric samples at the cloud points the view shows or at its pixels")
+    ap.add_argument("--reference", type=Path, default=REFERENCE, help="the reference renderer (machine yardstick)")
     args = ap.parse_args()
+    yardstick_device = resolve_device(args.device)
+    before = yardstick_s(yardstick_device, args.reference)
     kw = {}
     if args.samples:
         kw = {"max_samples" if args.method == "edges" else "photometric_samples": args.samples}
@@ -108,6 +115,7 @@ def main() -> None:
             if base is not None:
                 base_errors.append(run(renderer, s.camera, photo, init, s.pose, base, f"{preset} {seed} (stop 12)",
                                        start, base_times))
+    after = yardstick_s(yardstick_device, args.reference)
     for label, errs in ((args.method, errors), ("stop 12", base_errors)):
         if errs:
             e = np.array(errs)
@@ -116,6 +124,8 @@ def main() -> None:
     if base_times:
         print(f"time: median {np.median(times):.1f} s against {np.median(base_times):.1f} s "
               f"({np.median(np.array(times) / np.array(base_times)):.2f}x, median of the per-run ratios)")
+    print(f"time: median {np.median(times):.2f} s a run, {np.median(times) / ((before + after) / 2):.2f} yardsticks")
+    print(yardstick_line(before, after, yardstick_device))
 
 
 if __name__ == "__main__":
