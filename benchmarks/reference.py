@@ -2,7 +2,9 @@
 yardstick, its time for one fixed render, which whole-registration timings quote beside their own.
 
 This machine's speed varies from day to day by a factor of three with unchanged code (benchmarks/RESULTS.md),
-so a registration time means little without a figure of the machine's speed taken in the same process.
+so a registration time means little without a figure of the machine's speed taken in the same process. The
+yardstick is render-bound: on a slow day, work that renders less slowed less than it did (stop 24: the line
+features 1.8 times, the yardstick 3 times).
 """
 from __future__ import annotations
 
@@ -12,6 +14,8 @@ import time
 from pathlib import Path
 
 import numpy as np
+
+from roadreg.device import init_warp
 
 REFERENCE = Path(__file__).resolve().parents[2] / "shared" / "bench" / "reference_render.py"
 # the yardstick's render and its time on the 2-core CPU's quiet days (stops 4 and 14, RESULTS.md)
@@ -82,8 +86,6 @@ class ReferenceRender:
 def yardstick_s(device: str, path: Path = REFERENCE, reps: int = 2, runs: int = 3) -> float:
     """Seconds of the reference renderer (at `path`) for the render YARDSTICK on `device` (median of runs of
     reps renders)."""
-    from roadreg.device import init_warp
-
     if not path.is_file():
         raise SystemExit(f"{path}: no reference renderer there for the machine yardstick (pass --reference)")
     wp = init_warp()
