@@ -35,7 +35,7 @@ from roadreg.render import Renderer
 from roadreg.synth import SynthOptions, generate_scene
 
 from realcases import REALDATA, real_cases
-from reference import REFERENCE, yardstick_line, yardstick_s
+from reference import REFERENCE, Yardstick
 
 
 
@@ -143,14 +143,13 @@ def main() -> None:
     opts = RegisterOptions(initial=InitialGuessOptions(matcher=args.matcher, **kw),
                            refine=RefineOptions(method=args.refine_method, views_features=not args.no_views_features,
                                                  views_pnp_runs=args.views_pnp_runs))
-    device = resolve_device(args.device)
-    before = yardstick_s(device, args.reference)
+    yardstick = Yardstick(resolve_device(args.device), args.reference)
     groups = synth(args, opts) if args.what == "synth" else real(args, opts)
-    after = yardstick_s(device, args.reference)
+    yardstick.read_again()
     header()
     for label, rows in groups.items():
-        summarise(label, rows, (before + after) / 2)
-    print(yardstick_line(before, after, device))
+        summarise(label, rows, yardstick.mean_s)
+    print(yardstick.line())
 
 
 if __name__ == "__main__":

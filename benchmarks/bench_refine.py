@@ -36,7 +36,7 @@ from roadreg.render.values import resolve_appearance
 from roadreg.synth import SynthOptions, generate_scene
 
 from realcases import real_cases
-from reference import REFERENCE, yardstick_line, yardstick_s
+from reference import REFERENCE, Yardstick
 
 SCENES = (("intersection", 2), ("straight-road", 1), ("campus", 1), ("plaza", 2))
 
@@ -75,8 +75,7 @@ def main() -> None:
                     help="photometric samples at the cloud points the view shows or at its pixels")
     ap.add_argument("--reference", type=Path, default=REFERENCE, help="the reference renderer (machine yardstick)")
     args = ap.parse_args()
-    yardstick_device = resolve_device(args.device)
-    before = yardstick_s(yardstick_device, args.reference)
+    yardstick = Yardstick(resolve_device(args.device), args.reference)
     kw = {}
     if args.samples:
         kw = {"max_samples" if args.method == "edges" else "photometric_samples": args.samples}
@@ -115,7 +114,7 @@ def main() -> None:
             if base is not None:
                 base_errors.append(run(renderer, s.camera, photo, init, s.pose, base, f"{preset} {seed} (stop 12)",
                                        start, base_times))
-    after = yardstick_s(yardstick_device, args.reference)
+    yardstick.read_again()
     for label, errs in ((args.method, errors), ("stop 12", base_errors)):
         if errs:
             e = np.array(errs)
@@ -124,8 +123,8 @@ def main() -> None:
     if base_times:
         print(f"time: median {np.median(times):.1f} s against {np.median(base_times):.1f} s "
               f"({np.median(np.array(times) / np.array(base_times)):.2f}x, median of the per-run ratios)")
-    print(f"time: median {np.median(times):.2f} s a run, {np.median(times) / ((before + after) / 2):.2f} yardsticks")
-    print(yardstick_line(before, after, yardstick_device))
+    print(f"time: median {np.median(times):.2f} s a run, {np.median(times) / yardstick.mean_s:.2f} yardsticks")
+    print(yardstick.line())
 
 
 if __name__ == "__main__":

@@ -40,7 +40,7 @@ from roadreg.pipeline import RegisterOptions, register
 from roadreg.render import Renderer
 from roadreg.synth import SynthOptions, generate_scene
 
-from reference import REFERENCE, yardstick_line, yardstick_s
+from reference import REFERENCE, Yardstick
 
 
 def main() -> None:
@@ -58,7 +58,7 @@ def main() -> None:
     width, height = (int(v) for v in args.size.split("x"))
     variants = _variants(args.compare)
     rows, warm = [], False
-    before = yardstick_s(device, args.reference)
+    yardstick = Yardstick(device, args.reference)
     for preset in args.presets.split(","):
         s = generate_scene(preset, 1, SynthOptions(width=width, height=height, points=args.points, device=device))
         by_threads = {threads: Renderer(s.cloud, device=device, cpu_threads=threads)
@@ -89,13 +89,13 @@ def main() -> None:
         error = errors[next(iter(variants))] if same else " vs ".join(errors.values())
         rows.append(f"| {preset} 1 | {t_first:.2f} | {t_second:.2f} | {t_first / t_second:.2f}x | "
                     f"{'yes' if same else 'NO'} | {error} |")
-    after = yardstick_s(device, args.reference)
+    yardstick.read_again()
     first, second = variants
     print(f"\n{device}, medians of {args.reps} runs each, {args.size} / {args.points:,} points")
     print(f"| scene | {first} s | {second} s | ratio | same pose | error |")
     print("|---|---|---|---|---|---|")
     print("\n".join(rows))
-    print(yardstick_line(before, after, device))
+    print(yardstick.line())
 
 
 def _variants(compare: str) -> dict[str, tuple[RegisterOptions, int | None, bool]]:

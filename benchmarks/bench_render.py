@@ -57,12 +57,14 @@ def main() -> None:
         pts, vals = frustum_points(n)
         cloud = PointCloud(np.zeros(3), pts, intensity=vals)
         renderer = Renderer(cloud, device=device, cpu_threads=args.cpu_threads)
+        reference = ReferenceRender(ref, wp, pts, vals, device) if ref is not None else None
         for size in args.sizes.split(","):
             W, H = (int(v) for v in size.split("x"))
             f = W * 0.8
             camera = Camera(W, H, [[f, 0, W / 2 - 0.5], [0, f, H / 2 - 0.5], [0, 0, 1]])
             pose = Pose(np.eye(4))
-            reference = ReferenceRender(ref, wp, pts, vals, W, H, f, device) if ref is not None else None
+            if reference is not None:
+                reference.use_camera(W, H, f)
             opts_z = RenderOptions(mode="direct", xi=args.xi, appearance="intensity")
             buf, _, _ = renderer.render_device(camera, pose, opts_z)
 

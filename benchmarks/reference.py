@@ -55,19 +55,23 @@ def timed(fn, wp, reps: int, runs: int) -> float:
 
 
 class ReferenceRender:
-    """The reference renderer's z-buffer and full render of camera-frame points (n, 3) with values (n,), seen
-    by a W x H pinhole camera of focal f at the identity pose."""
+    """The reference renderer's z-buffer and full render of camera-frame points (n, 3) with values (n,), uploaded
+    once, seen by a pinhole camera at the identity pose whose size `use_camera` sets."""
 
-    def __init__(self, ref, wp, pts: np.ndarray, vals: np.ndarray, width: int, height: int, f: float, device: str):
-        self.ref, self.wp, self.device = ref, wp, device
-        self.n, self.width, self.height, self.f = len(pts), width, height, f
+    def __init__(self, ref, wp, pts: np.ndarray, vals: np.ndarray, device: str):
+        self.ref, self.wp, self.device, self.n = ref, wp, device, len(pts)
         self.pts = wp.array(pts, dtype=wp.vec3, device=device)
         self.vals = wp.array(vals, dtype=float, device=device)
-        self.zb = wp.empty((height, width), dtype=wp.uint64, device=device)
-        self.out = wp.empty((height, width), dtype=float, device=device)
-        self.pm = wp.empty((height, width), dtype=wp.vec3, device=device)
         self.R = wp.mat33(*np.eye(3, dtype=np.float32).ravel())
         self.t = wp.vec3(0.0, 0.0, 0.0)
+
+    def use_camera(self, width: int, height: int, f: float) -> None:
+        """Render at width x height with focal f (px) from now on."""
+        wp = self.wp
+        self.width, self.height, self.f = width, height, f
+        self.zb = wp.empty((height, width), dtype=wp.uint64, device=self.device)
+        self.out = wp.empty((height, width), dtype=float, device=self.device)
+        self.pm = wp.empty((height, width), dtype=wp.vec3, device=self.device)
 
     def zbuffer(self) -> None:
         wp, W, H, f = self.wp, self.width, self.height, self.f
@@ -83,24 +87,39 @@ class ReferenceRender:
                                self.out, self.pm], device=self.device)
 
 
-def yardstick_s(device: str, path: Path = REFERENCE, reps: int = 2, runs: int = 3) -> float:
-    """Seconds of the reference renderer (at `path`) for the render YARDSTICK on `device` (median of runs of
-    reps renders)."""
-    if not path.is_file():
-        raise SystemExit(f"{path}: no reference renderer there for the machine yardstick (pass --reference)")
-    wp = init_warp()
-    y = YARDSTICK
-    pts, vals = frustum_points(y["points"])
-    ref = ReferenceRender(load_reference(path), wp, pts, vals, y["width"], y["height"], y["width"] * 0.8, device)
-    return timed(lambda: ref.render(y["radius"], y["xi"]), wp, reps, runs)
+class Yardstick:
+    """The machine yardstick on `device`: read when made (before_s) and again by `read_again` (after_s), each the
+    median of runs of reps renders of YARDSTICK by the reference renderer at `path`, in seconds."""
 
+    def __init__(self, device: str, path: Path = REFERENCE, reps: int = 2, runs: int = 3):
+        if not path.is_file():
+            raise SystemExit(f"{path}: no reference renderer there for the machine yardstick (pass --reference)")
+        self.device, self.reps, self.runs = device, reps, runs
+        self._wp = init_warp()
+        y = YARDSTICK
+        pts, vals = frustum_points(y["points"])
+        self._render = ReferenceRender(load_reference(path), self._wp, pts, vals, device)
+        self._render.use_camera(y["width"], y["height"], y["width"] * 0.8)
+        self.before_s = self._read()
+        self.after_s = float("nan")
 
-def yardstick_line(before_s: float, after_s: float, device: str) -> str:
-    """The yardstick's reading on `device` as the benchmarks print it (the quiet days' figure is the CPU's)."""
-    y = YARDSTICK
-    line = (f"machine yardstick (reference renderer on {device}, {y['points']:,} points, {y['width']}x{y['height']}, "
-            f"r = {y['radius']}): {before_s * 1e3:.4g} ms before the runs, {after_s * 1e3:.4g} ms after")
-    if device == "cpu":
-        lo, hi = YARDSTICK_USUAL_S
-        line += f"; {lo:.2f}-{hi:.2f} s on this 2-core machine's quiet days"
-    return line
+    def _read(self) -> float:
+        return timed(lambda: self._render.render(YARDSTICK["radius"], YARDSTICK["xi"]), self._wp, self.reps, self.runs)
+
+    def read_again(self) -> None:
+        self.after_s = self._read()
+
+    @property
+    def mean_s(self) -> float:
+        return (self.before_s + self.after_s) / 2
+
+    def line(self) -> str:
+        """Both readings as the benchmarks print them (the quiet days' figure is the CPU's)."""
+        y = YARDSTICK
+        line = (f"machine yardstick (reference renderer on {self.device}, {y['points']:,} points, "
+                f"{y['width']}x{y['height']}, r = {y['radius']}): {self.before_s * 1e3:.4g} ms before the runs, "
+                f"{self.after_s * 1e3:.4g} ms after")
+        if self.device == "cpu":
+            lo, hi = YARDSTICK_USUAL_S
+            line += f"; {lo:.2f}-{hi:.2f} s on this 2-core machine's quiet days"
+        return line
