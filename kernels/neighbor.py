@@ -2,9 +2,10 @@
 
 Inputs are the resolved z-buffer (camera-frame point and value per pixel) and the
 window minimum of depth. The per-point steps (add_moments, add_shading) hold the math;
-`window_passes` loops them over a pixel's window for a run-time radius (these kernels)
-or a compile-time one (kernels.neighbor_tiled). NumPy twin:
-roadreg.kernels.reference.neighbor_render.
+`window_passes` loops them over a pixel's window for a run-time radius (these kernels,
+which on the CPU visit only a row's occupied pixels: `ZImage`) or a compile-time one
+(kernels.neighbor_tiled). NumPy twins: roadreg.kernels.reference.neighbor_render and
+occupied_runs.
 """
 from typing import Any
 
@@ -19,6 +20,7 @@ SHADE_SKY = wp.constant(2)  # Lambert with the light overhead: |n . up|
 SHADE_DEPTH = wp.constant(3)  # inverse depth, scaled by depth_ref / d
 NO_DEPTH = wp.constant(1.0e30)
 POSITIVE = wp.constant(0x7FFFFFFF)  # see the window functions
+NO_COLUMN = wp.constant(0x7FFFFFFF)  # occupied_runs: no occupied pixel further along the row
 MAX_RADIUS = 32  # the widest window served; the padded z-buffer image carries a border this wide
 
 
@@ -146,6 +148,32 @@ def smallest_eigvec(C: wp.mat33) -> wp.vec4:
     if e_mid - e_min > 0.05 * (e_max - e_min) and e_max > 0.0:
         flag = 1.0
     return wp.vec4(n[0], n[1], n[2], flag)
+
+
+@wp.struct
+class ZImage:
+    """The zero-bordered image of resolved points (camera frame, value in w; z = 0 where empty) and, per pixel,
+    the column of the first occupied pixel at or after it in its row (`occupied_runs`), which lets the CPU's
+    window passes step over empty pixels: they add nothing to any window sum, and on a sparse z-buffer their
+    unpredictable branches cost more than the points."""
+
+    points: wp.array2d(dtype=wp.vec4)
+    next_col: wp.array2d(dtype=wp.int32)
+
+
+@wp.kernel
+def occupied_runs(points: wp.array2d(dtype=wp.vec4), next_col: wp.array2d(dtype=wp.int32)):
+    """next_col[y, x]: the least x' >= x with points[y, x'] occupied, else NO_COLUMN; next_col has one column
+    more than points, so that a pass may look past its window's last column."""
+    y = wp.tid()
+    w = points.shape[1]
+    nxt = int(NO_COLUMN)
+    next_col[y, w] = nxt
+    for i in range(w):
+        x = w - 1 - i
+        if points[y, x][2] > 0.0:
+            nxt = x
+        next_col[y, x] = nxt
 
 
 @wp.struct
@@ -447,9 +475,14 @@ def window_passes(static_radius: int | None = None) -> "tuple[wp.Function, wp.Fu
             if wp.static(static):
                 for k in range(wp.static(width)):
                     dmin = add_min_depth(dmin, src[row, c0 + k])
+            elif skips_points():
+                c = src.next_col[row, c0]
+                while c <= c0 + 2 * radius:
+                    dmin = add_min_depth(dmin, src.points[row, c])
+                    c = src.next_col[row, c + 1]
             else:
                 for k in range(2 * radius + 1):
-                    dmin = add_min_depth(dmin, src[row, c0 + k])
+                    dmin = add_min_depth(dmin, src.points[row, c0 + k])
         return dmin
 
     @wp.func
@@ -468,9 +501,14 @@ def window_passes(static_radius: int | None = None) -> "tuple[wp.Function, wp.Fu
             if wp.static(static):
                 for k in range(wp.static(width)):
                     out = add_moments(out, src[row, c0 + k], plane)
+            elif skips_points():
+                c = src.next_col[row, c0]
+                while c <= c0 + 2 * radius:
+                    out = add_moments(out, src.points[row, c], plane)
+                    c = src.next_col[row, c + 1]
             else:
                 for k in range(2 * radius + 1):
-                    out = add_moments(out, src[row, c0 + k], plane)
+                    out = add_moments(out, src.points[row, c0 + k], plane)
         return with_plane(out)
 
     @wp.func
@@ -512,9 +550,14 @@ def window_passes(static_radius: int | None = None) -> "tuple[wp.Function, wp.Fu
             if wp.static(static):
                 for k in range(wp.static(width)):
                     sh = add_shading(sh, src[row, c0 + k], dy, k - radius, win, hit, wt)
+            elif skips_points():
+                c = src.next_col[row, c0]
+                while c <= c0 + 2 * radius:
+                    sh = add_shading(sh, src.points[row, c], dy, c - cx, win, hit, wt)
+                    c = src.next_col[row, c + 1]
             else:
                 for k in range(2 * radius + 1):
-                    sh = add_shading(sh, src[row, c0 + k], dy, k - radius, win, hit, wt)
+                    sh = add_shading(sh, src.points[row, c0 + k], dy, k - radius, win, hit, wt)
         return sh
 
     @wp.func
@@ -552,7 +595,7 @@ window_min_depth, foreground, shade_and_store = window_passes()
 
 @wp.kernel
 def neighbor_render(
-    padded_points: wp.array2d(dtype=wp.vec4),
+    image: ZImage,
     pad: int,
     pixel_index: wp.array2d(dtype=wp.int32),
     depth_min: wp.array2d(dtype=float),
@@ -567,13 +610,13 @@ def neighbor_render(
     band_y, x = wp.tid()
     y = band_y + row0
     ray = rays[y, x]
-    win = foreground(padded_points, y + pad, x + pad, radius, depth_min[y, x], sp, ray)
-    shade_and_store(padded_points, y + pad, x + pad, pixel_index, y, x, radius, win, ray, sp, maps)
+    win = foreground(image, y + pad, x + pad, radius, depth_min[y, x], sp, ray)
+    shade_and_store(image, y + pad, x + pad, pixel_index, y, x, radius, win, ray, sp, maps)
 
 
 @wp.kernel
 def neighbor_render_adaptive(
-    padded_points: wp.array2d(dtype=wp.vec4),
+    image: ZImage,
     pad: int,
     pixel_index: wp.array2d(dtype=wp.int32),
     radius_map: wp.array2d(dtype=wp.int32),
@@ -592,12 +635,12 @@ def neighbor_render_adaptive(
     cx = x + pad
     ray = rays[y, x]
     radius = radius_map[y, x]
-    win = foreground(padded_points, cy, cx, radius, window_min_depth(padded_points, cy, cx, radius), sp, ray)
+    win = foreground(image, cy, cx, radius, window_min_depth(image, cy, cx, radius), sp, ray)
     while win.dmin < NO_DEPTH and win.n < 3.0 and radius < max_radius:
         radius += 1
-        win = foreground(padded_points, cy, cx, radius, window_min_depth(padded_points, cy, cx, radius), sp, ray)
+        win = foreground(image, cy, cx, radius, window_min_depth(image, cy, cx, radius), sp, ray)
     radius_map[y, x] = radius
-    shade_and_store(padded_points, cy, cx, pixel_index, y, x, radius, win, ray, sp, maps)
+    shade_and_store(image, cy, cx, pixel_index, y, x, radius, win, ray, sp, maps)
 
 
 @wp.kernel

@@ -11,6 +11,7 @@ import numpy as np
 EMPTY_KEY = np.uint64(0xFFFFFFFFFFFFFFFF)
 DEPTH_UNITS_PER_M = 10000.0
 NO_DEPTH = 1.0e30
+NO_COLUMN = 0x7FFFFFFF
 SHADE_VALUES, SHADE_HEADLIGHT, SHADE_SKY, SHADE_DEPTH = 0, 1, 2, 3
 
 
@@ -84,6 +85,15 @@ def resolve(keys: np.ndarray, points: np.ndarray, values: np.ndarray, R: np.ndar
     if order is not None:
         index = np.where(empty, -1, np.asarray(order)[np.maximum(index, 0)])
     return out, index
+
+
+def occupied_runs(points: np.ndarray) -> np.ndarray:
+    """(H, W + 1) int: per pixel of points (H, W, 4), the least column at or after it whose z > 0, else NO_COLUMN."""
+    h, w = points.shape[:2]
+    cols = np.where(points[..., 2] > 0, np.arange(w), NO_COLUMN)
+    out = np.full((h, w + 1), NO_COLUMN, dtype=np.int64)
+    out[:, :w] = np.minimum.accumulate(cols[:, ::-1], axis=1)[:, ::-1]
+    return out
 
 
 def window_min(pixel_points: np.ndarray, radius: int) -> np.ndarray:

@@ -101,6 +101,17 @@ def test_zbuffer_and_resolve_match_twin(device, rng):
     assert np.allclose(buf.pixel_points.numpy(), pp_r, atol=1e-5)
 
 
+def test_occupied_runs_match_twin(rng):
+    """The CPU's row runs (each pixel's next occupied column) over the padded z-buffer, border included."""
+    cam, cloud, pose = scene(rng)
+    renderer = Renderer(cloud, device="cpu")
+    buf, _, _ = renderer.render_device(cam, pose, RenderOptions())
+    points = buf.padded_points.numpy()
+    occupied = buf.pixel_points.numpy()[..., 2] > 0
+    assert 0.2 < occupied.mean() < 0.9  # runs of holes to step over
+    assert np.array_equal(buf.image.next_col.numpy(), ref.occupied_runs(points))
+
+
 @pytest.mark.parametrize("device", DEVICES)
 @pytest.mark.parametrize("appearance", ["rgb", "headlight", "sky", "depth"])
 @pytest.mark.parametrize("radius", [1, 3, None])
@@ -152,7 +163,9 @@ def test_neighbor_render_matches_twin(device, rng, appearance, radius, weights, 
 @pytest.mark.parametrize("radius", [1, 3, 4])
 def test_tiled_kernel_matches_simt_kernel_bit_for_bit(rng, radius):
     """The shared-memory kernel (CUDA's fast path) against the plain one, on the CPU through Warp's
-    experimental CPU blocks; on CUDA the twin tests above already run the tiled path."""
+    experimental CPU blocks; on CUDA the twin tests above already run the tiled path. The tiled kernel visits
+    every window pixel, the plain one on the CPU only the occupied ones (kernels.neighbor.ZImage): skipping
+    the empty ones must not change a bit."""
     import warp as wp
 
     cam, cloud, pose = scene(rng)

@@ -24,8 +24,8 @@ from roadreg.cloud import PointCloud
 from roadreg.device import init_warp, resolve_device
 from roadreg.errors import InputError
 from roadreg.kernels.neighbor import (
-    MAX_RADIUS, PixelMaps, ShadeParams, adaptive_radius, direct_render, front_rows, neighbor_render,
-    neighbor_render_adaptive, window_min_cols, window_min_rows,
+    MAX_RADIUS, PixelMaps, ShadeParams, ZImage, adaptive_radius, direct_render, front_rows, neighbor_render,
+    neighbor_render_adaptive, occupied_runs, window_min_cols, window_min_rows,
 )
 from roadreg.kernels.neighbor_tiled import BLOCK_THREADS, BLOCK_X, BLOCK_Y, TILE_RADIUS, TILED_KERNELS
 from roadreg.kernels.zbuffer import (
@@ -144,6 +144,11 @@ class _Buffers:
         pad = MAX_RADIUS
         self.padded_points = wp.zeros((height + 2 * pad, width + 2 * pad), dtype=wp.vec4, device=device)
         self.pixel_points = self.padded_points[pad:pad + height, pad:pad + width]
+        self.image = ZImage()
+        self.image.points = self.padded_points
+        # only the CPU's window passes read it (kernels.neighbor.ZImage)
+        runs_shape = (height + 2 * pad, width + 2 * pad + 1) if device == "cpu" else (1, 1)
+        self.image.next_col = wp.empty(runs_shape, dtype=wp.int32, device=device)
         self.pixel_index = wp.empty(shape, dtype=wp.int32, device=device)
         self.rows = wp.empty(shape, dtype=float, device=device)
         self.depth_min = wp.empty(shape, dtype=float, device=device)
@@ -290,6 +295,9 @@ class Renderer:
                   outputs=[buf.keys], device=self.device)
         wp.launch(kernel=resolve_zbuffer, dim=shape, inputs=[buf.keys, points, self.order, R, t],
                   outputs=[buf.pixel_points, buf.pixel_index], device=self.device)
+        if self.device == "cpu":
+            wp.launch(kernel=occupied_runs, dim=buf.padded_points.shape[0], inputs=[buf.padded_points],
+                      outputs=[buf.image.next_col], device=self.device)
         sp = ShadeParams()
         sp.R, sp.t, sp.xi, sp.xi_rel, sp.depth_ref = R, t, float(opts.xi), float(opts.xi_rel), float(opts.depth_ref)
         sp.plane_layer = int(opts.foreground == "plane")
@@ -307,7 +315,7 @@ class Renderer:
             self._adaptive_radius(buf, opts)
             radius = -1
             self._launch_rows(neighbor_render_adaptive, shape,
-                              [buf.padded_points, MAX_RADIUS, buf.pixel_index, buf.radius, rays, int(opts.max_radius),
+                              [buf.image, MAX_RADIUS, buf.pixel_index, buf.radius, rays, int(opts.max_radius),
                                sp, buf.maps])
         else:
             radius = int(opts.radius)
@@ -319,7 +327,7 @@ class Renderer:
             else:
                 self._window_min(buf, radius)
                 self._launch_rows(neighbor_render, shape,
-                                  [buf.padded_points, MAX_RADIUS, buf.pixel_index, buf.depth_min, rays, radius, sp,
+                                  [buf.image, MAX_RADIUS, buf.pixel_index, buf.depth_min, rays, radius, sp,
                                    buf.maps])
         return buf, cam, radius
 
