@@ -69,12 +69,8 @@ def main() -> None:
             buf, _, _ = renderer.render_device(camera, pose, opts_z)
 
             def our_zbuf():
-                from roadreg.kernels.zbuffer import zbuffer_points
-
                 params, _ = renderer._camera_arrays(camera, 0.1)
-                buf.keys.fill_(wp.uint64(0xFFFFFFFFFFFFFFFF))
-                wp.launch(kernel=zbuffer_points, dim=n, inputs=[renderer.points, R_id, t_id, params, 2000.0],
-                          outputs=[buf.keys], device=device)
+                renderer._zbuffer(buf, renderer.points, R_id, t_id, params, 2000.0)
 
             R_id = wp.mat33(*np.eye(3, dtype=np.float32).ravel())
             t_id = wp.vec3(0.0, 0.0, 0.0)

@@ -162,10 +162,10 @@ class ZImage:
 
 
 @wp.kernel
-def occupied_runs(points: wp.array2d(dtype=wp.vec4), next_col: wp.array2d(dtype=wp.int32)):
+def occupied_runs(points: wp.array2d(dtype=wp.vec4), next_col: wp.array2d(dtype=wp.int32), row0: int):
     """next_col[y, x]: the least x' >= x with points[y, x'] occupied, else NO_COLUMN; next_col has one column
-    more than points, so that a pass may look past its window's last column."""
-    y = wp.tid()
+    more than points, so that a pass may look past its window's last column. One thread a row, from row0."""
+    y = wp.tid() + row0
     w = points.shape[1]
     nxt = int(NO_COLUMN)
     next_col[y, w] = nxt

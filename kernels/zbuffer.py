@@ -65,13 +65,16 @@ def gather_points(src: wp.array(dtype=wp.vec4), order: wp.array(dtype=wp.int32),
 @wp.kernel
 def zbuffer_points(
     points: wp.array(dtype=wp.vec4),
+    first: int,
     R: wp.mat33,
     t: wp.vec3,
     cam: CameraParams,
     far: float,
     keys: wp.array2d(dtype=wp.uint64),
 ):
-    i = wp.tid()
+    """Points first, first + 1, ... (the launch's range of points) into keys. The CPU's atomics are plain
+    read-modify-writes, so there each thread's range of points goes into its own keys, then `merge_keys`."""
+    i = wp.tid() + first
     pv = points[i]
     p = R * wp.vec3(pv[0], pv[1], pv[2]) + t
     if p[2] >= far:
@@ -88,6 +91,15 @@ def zbuffer_points(
 
 
 @wp.kernel
+def merge_keys(keys: wp.array2d(dtype=wp.uint64), other: wp.array2d(dtype=wp.uint64), row0: int):
+    """keys = min(keys, other) per pixel: two z-buffers of disjoint point ranges as one of them all. The launch
+    covers the rows from row0."""
+    band_y, x = wp.tid()
+    y = band_y + row0
+    keys[y, x] = wp.min(keys[y, x], other[y, x])
+
+
+@wp.kernel
 def resolve_zbuffer(
     keys: wp.array2d(dtype=wp.uint64),
     points: wp.array(dtype=wp.vec4),
@@ -96,10 +108,12 @@ def resolve_zbuffer(
     t: wp.vec3,
     pixel_points: wp.array2d(dtype=wp.vec4),
     pixel_index: wp.array2d(dtype=wp.int32),
+    row0: int,
 ):
     """Per pixel: the winning point in the camera frame and its value (x, y, z, v), z = 0 when empty, and its
-    index in the cloud (order[storage index]), -1 when empty."""
-    y, x = wp.tid()
+    index in the cloud (order[storage index]), -1 when empty. The launch covers the rows from row0."""
+    band_y, x = wp.tid()
+    y = band_y + row0
     k = keys[y, x]
     if k == EMPTY_KEY:
         pixel_points[y, x] = wp.vec4(0.0, 0.0, 0.0, 0.0)

@@ -127,17 +127,20 @@ def test_renders_in_several_threads_match_one_at_a_time(device, rng):
 
 @pytest.mark.parametrize("radius", [None, 2])
 def test_cpu_row_bands_match_one_launch(rng, radius):
-    """On the CPU the per-pixel kernels run in row bands on several threads: the same view to the bit as one
-    launch, with bands of unequal height (5 threads x 4 bands over 72 rows: 3 or 4 rows) and windows crossing them."""
+    """On the CPU the per-pixel kernels run in row bands on several threads, and the z-buffer in ranges of points
+    merged after: the same keys and view to the bit as one launch each, with bands of unequal height (5 threads x 4
+    bands over 72 rows: 3 or 4 rows), windows crossing them, and 5 ranges of points competing for pixels."""
     cam = small_camera()
     cloud = two_walls(rng)
     pose = Pose.from_heading(ORIGIN, 20.0, 10.0)  # past the far wall's side: empty pixels too
     opts = RenderOptions(radius=radius)
-    one = Renderer(cloud, device="cpu", cpu_threads=1).render(cam, pose, opts)
-    banded = Renderer(cloud, device="cpu", cpu_threads=5).render(cam, pose, opts)
+    single, threaded = Renderer(cloud, device="cpu", cpu_threads=1), Renderer(cloud, device="cpu", cpu_threads=5)
+    one, banded = single.render(cam, pose, opts), threaded.render(cam, pose, opts)
     assert 0.3 < one.valid.mean() < 0.95 and np.nanmax(one.depth) - np.nanmin(one.depth) > 6.0  # both walls
     for key, value in one.as_npz_dict().items():
         assert np.array_equal(value, banded.as_npz_dict()[key], equal_nan=True), key
+    keys = [r.render_device(cam, pose, opts)[0].keys.numpy() for r in (single, threaded)]
+    assert np.array_equal(keys[0], keys[1])
     with pytest.raises(InputError, match="cpu_threads must be at least 1"):
         Renderer(cloud, device="cpu", cpu_threads=0)
 

@@ -29,7 +29,8 @@ from roadreg.kernels.neighbor import (
 )
 from roadreg.kernels.neighbor_tiled import BLOCK_THREADS, BLOCK_X, BLOCK_Y, TILE_RADIUS, TILED_KERNELS
 from roadreg.kernels.zbuffer import (
-    MORTON_BITS, MORTON_CELLS, gather_points, morton_codes, resolve_zbuffer, set_point_values, zbuffer_points,
+    MORTON_BITS, MORTON_CELLS, gather_points, merge_keys, morton_codes, resolve_zbuffer, set_point_values,
+    zbuffer_points,
 )
 from roadreg.pose import Pose
 from roadreg.render.params import camera_params, to_warp_struct
@@ -136,9 +137,11 @@ class RenderResult:
 class _Buffers:
     """Device images for one render size, reused across renders."""
 
-    def __init__(self, wp, width: int, height: int, device: str):
+    def __init__(self, wp, width: int, height: int, device: str, key_images: int):
         shape = (height, width)
         self.keys = wp.empty(shape, dtype=wp.uint64, device=device)
+        # the z-buffers of the other CPU threads' ranges of points (Renderer._zbuffer)
+        self.more_keys = [wp.empty(shape, dtype=wp.uint64, device=device) for _ in range(key_images - 1)]
         # The resolved z-buffer carries a zero border so that window reads need no bounds checks;
         # the per-row kernels see the interior view.
         pad = MAX_RADIUS
@@ -249,7 +252,7 @@ class Renderer:
         if buffers is None:
             buffers = self._local.buffers = {}
         if camera.size not in buffers:
-            buffers[camera.size] = _Buffers(self.wp, camera.width, camera.height, self.device)
+            buffers[camera.size] = _Buffers(self.wp, camera.width, camera.height, self.device, self.cpu_threads)
         return buffers[camera.size]
 
     # ---------------------------------------------------------------- kernels
@@ -290,14 +293,12 @@ class Renderer:
         points = self._points_for(appearance)
         R, t = self._local_pose(pose)
         shape = (cam.height, cam.width)
-        buf.keys.fill_(wp.uint64(0xFFFFFFFFFFFFFFFF))
-        wp.launch(kernel=zbuffer_points, dim=len(self.cloud), inputs=[points, R, t, params, float(opts.far)],
-                  outputs=[buf.keys], device=self.device)
-        wp.launch(kernel=resolve_zbuffer, dim=shape, inputs=[buf.keys, points, self.order, R, t],
-                  outputs=[buf.pixel_points, buf.pixel_index], device=self.device)
+        self._zbuffer(buf, points, R, t, params, float(opts.far))
+        self._launch_rows(resolve_zbuffer, shape, [buf.keys, points, self.order, R, t, buf.pixel_points,
+                                                   buf.pixel_index])
         if self.device == "cpu":
-            wp.launch(kernel=occupied_runs, dim=buf.padded_points.shape[0], inputs=[buf.padded_points],
-                      outputs=[buf.image.next_col], device=self.device)
+            self._launch_rows(occupied_runs, buf.padded_points.shape, [buf.padded_points, buf.image.next_col],
+                              per_row=True)
         sp = ShadeParams()
         sp.R, sp.t, sp.xi, sp.xi_rel, sp.depth_ref = R, t, float(opts.xi), float(opts.xi_rel), float(opts.depth_ref)
         sp.plane_layer = int(opts.foreground == "plane")
@@ -331,18 +332,43 @@ class Renderer:
                                    buf.maps])
         return buf, cam, radius
 
-    def _launch_rows(self, kernel, shape: tuple[int, int], inputs: list) -> None:
-        """Launch a per-pixel kernel whose last input is its first row: at once on CUDA, in row bands on
-        self.cpu_threads threads on the CPU (Warp's CPU launches release the GIL and write disjoint pixels)."""
+    def _zbuffer(self, buf: _Buffers, points, R, t, params, far: float) -> None:
+        """The nearest point per pixel into buf.keys. On the CPU each thread projects its own range of the points
+        into its own keys (Warp's CPU atomics are not atomic across threads), merged by their minimum after: the
+        same keys as one launch over all points."""
+        wp = self.wp
+        key_images = [buf.keys, *buf.more_keys]
+        first = np.linspace(0, len(self.cloud), len(key_images) + 1).astype(int)
+
+        def project(part: int) -> None:
+            key_images[part].fill_(wp.uint64(0xFFFFFFFFFFFFFFFF))
+            count = int(first[part + 1] - first[part])
+            if count:
+                wp.launch(kernel=zbuffer_points, dim=count, inputs=[points, int(first[part]), R, t, params, far],
+                          outputs=[key_images[part]], device=self.device)
+
+        if len(key_images) == 1:
+            project(0)
+            return
+        for future in [_band_pool(os.getpid(), self.cpu_threads).submit(project, k) for k in range(len(key_images))]:
+            future.result()
+        for other in buf.more_keys:
+            self._launch_rows(merge_keys, buf.keys.shape, [buf.keys, other])
+
+    def _launch_rows(self, kernel, shape: tuple[int, int], inputs: list, per_row: bool = False) -> None:
+        """Launch a per-pixel kernel (per_row: a per-row one) whose last input is its first row: at once on CUDA,
+        in row bands on self.cpu_threads threads on the CPU (Warp's CPU launches release the GIL and write
+        disjoint pixels)."""
         wp = self.wp
         height, width = shape
         bands = min(height, self.cpu_threads * BANDS_PER_THREAD) if self.cpu_threads > 1 else 1
+        dims = (lambda rows: (rows,)) if per_row else (lambda rows: (rows, width))
         if bands == 1:
-            wp.launch(kernel=kernel, dim=shape, inputs=[*inputs, 0], block_dim=SIMT_BLOCK, device=self.device)
+            wp.launch(kernel=kernel, dim=dims(height), inputs=[*inputs, 0], block_dim=SIMT_BLOCK, device=self.device)
             return
         rows = np.linspace(0, height, bands + 1).astype(int)
         pool = _band_pool(os.getpid(), self.cpu_threads)
-        futures = [pool.submit(wp.launch, kernel=kernel, dim=(int(b - a), width), inputs=[*inputs, int(a)],
+        futures = [pool.submit(wp.launch, kernel=kernel, dim=dims(int(b - a)), inputs=[*inputs, int(a)],
                                device=self.device) for a, b in zip(rows[:-1], rows[1:])]
         for future in futures:
             future.result()
