@@ -4,7 +4,8 @@ in two threads (--compare refine), the refinement on the BLAS library's own thre
 or the photometric schedule of stop 9 (10 solves a level, the finest lifted once) vs the current one (4 solves
 a coarse level, the finest lifted twice; --compare schedule: other poses, both errors), the photometric
 samples at the view's pixels vs at the cloud points they show (--compare samples: other poses, both errors),
-or on the CPU the renderer's per-pixel kernels in one launch vs in row bands on every core (--compare bands),
+or on the CPU the renderer's per-pixel kernels and z-buffer in one launch each vs in row bands and ranges of
+points on every core (--compare bands),
 or onnxruntime's idle intra-op threads spinning (its default, kept) vs not (--compare spinning).
 
     python benchmarks/bench_register_time.py --device cuda --reps 3

@@ -5,7 +5,8 @@ kernels of roadreg.kernels (z-buffer, window minimum, neighbor shading) and
 returns host maps; `render_many` re-renders many poses without re-uploading.
 One renderer may be used from several threads at once (each thread renders into its
 own device images). On Warp's CPU device, which runs a kernel on one thread, the
-per-pixel kernels run in row bands on every core (`Renderer(cpu_threads=...)`).
+per-pixel kernels run in row bands and the z-buffer in ranges of points on every core
+(`Renderer(cpu_threads=...)`).
 """
 from __future__ import annotations
 
