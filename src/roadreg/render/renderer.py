@@ -47,6 +47,9 @@ FOREGROUNDS = ("plane", "depth")
 # Warp runs a CPU kernel on one thread; the neighbour kernels run in this many row bands per thread so that
 # the bands (sky rows are cheap, ground rows dear) keep every thread busy
 BANDS_PER_THREAD = 4
+# the CPU's z-buffer projects its points in at most this many ranges at once, each into its own key image (a 4K
+# image's keys take 66 MB), since the projection is bound by memory more than by cores
+ZBUFFER_RANGES = 4
 
 
 @lru_cache(maxsize=None)
@@ -253,7 +256,8 @@ class Renderer:
         if buffers is None:
             buffers = self._local.buffers = {}
         if camera.size not in buffers:
-            buffers[camera.size] = _Buffers(self.wp, camera.width, camera.height, self.device, self.cpu_threads)
+            buffers[camera.size] = _Buffers(self.wp, camera.width, camera.height, self.device,
+                                            min(self.cpu_threads, ZBUFFER_RANGES))
         return buffers[camera.size]
 
     # ---------------------------------------------------------------- kernels
