@@ -129,7 +129,8 @@ def test_renders_in_several_threads_match_one_at_a_time(device, rng):
 def test_cpu_row_bands_match_one_launch(rng, radius):
     """On the CPU the per-pixel kernels run in row bands on several threads, and the z-buffer in ranges of points
     merged after: the same keys and view to the bit as one launch each, with bands of unequal height (5 threads x 4
-    bands over 72 rows: 3 or 4 rows), windows crossing them, and 4 ranges of points (ZBUFFER_RANGES) competing for pixels."""
+    bands over 72 rows: 3 or 4 rows), windows crossing them, and 4 ranges of points (ZBUFFER_RANGES) competing for
+    pixels."""
     cam = small_camera()
     cloud = two_walls(rng)
     pose = Pose.from_heading(ORIGIN, 20.0, 10.0)  # past the far wall's side: empty pixels too
