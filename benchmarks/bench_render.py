@@ -19,13 +19,12 @@ from pathlib import Path
 
 import numpy as np
 
-from roadreg.camera import Camera
 from roadreg.cloud import PointCloud
 from roadreg.device import init_warp, resolve_device
 from roadreg.pose import Pose
 from roadreg.render import RenderOptions, Renderer
 
-from reference import REFERENCE, ReferenceRender, frustum_points, load_reference, timed
+from reference import REFERENCE, ReferenceRender, frustum_camera, frustum_points, load_reference, timed
 
 
 def main() -> None:
@@ -60,11 +59,10 @@ def main() -> None:
         reference = ReferenceRender(ref, wp, pts, vals, device) if ref is not None else None
         for size in args.sizes.split(","):
             W, H = (int(v) for v in size.split("x"))
-            f = W * 0.8
-            camera = Camera(W, H, [[f, 0, W / 2 - 0.5], [0, f, H / 2 - 0.5], [0, 0, 1]])
+            camera = frustum_camera(W, H)
             pose = Pose(np.eye(4))
             if reference is not None:
-                reference.use_camera(W, H, f)
+                reference.use_camera(W, H, camera.fx)
             opts_z = RenderOptions(mode="direct", xi=args.xi, appearance="intensity")
             buf, _, _ = renderer.render_device(camera, pose, opts_z)
 

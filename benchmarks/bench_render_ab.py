@@ -32,7 +32,7 @@ from roadreg.refine import RefineOptions
 from roadreg.render import RenderOptions, Renderer
 
 from realcases import real_cases
-from reference import frustum_points
+from reference import frustum_camera, frustum_points
 
 
 def campus(cache: Path) -> tuple[PointCloud, Camera, Pose]:
@@ -52,8 +52,7 @@ def cases(cache: Path) -> list[tuple[str, Renderer, Camera, Pose, RenderOptions]
     synthetic = Renderer(cloud, device="cpu")
     pts, vals = frustum_points(3_000_000)
     frustum = Renderer(PointCloud(np.zeros(3), pts, intensity=vals), device="cpu")
-    f = 1280 * 0.8
-    fcam = Camera(1280, 1024, [[f, 0, 639.5], [0, f, 511.5], [0, 0, 1]])
+    fcam = frustum_camera(1280, 1024)
     rc = next(real_cases(sources="hku-mlcc", device="cpu"))
     shaded = RefineOptions(method="views").for_shaded_views("views")
     hcam = rc.camera.fit_image(rc.photo, shaded.work_side)[1]

@@ -10,8 +10,7 @@ import time
 
 import numpy as np
 
-from reference import frustum_points
-from roadreg.camera import Camera
+from reference import frustum_camera, frustum_points
 from roadreg.cloud import PointCloud
 from roadreg.device import init_warp, resolve_device
 from roadreg.pose import Pose
@@ -32,8 +31,7 @@ def main() -> None:
     W, H = (int(v) for v in args.size.split("x"))
     pts, vals = frustum_points(n)
     renderer = Renderer(PointCloud(np.zeros(3), pts, intensity=vals), device=device)
-    f = W * 0.8
-    camera = Camera(W, H, [[f, 0, W / 2 - 0.5], [0, f, H / 2 - 0.5], [0, 0, 1]])
+    camera = frustum_camera(W, H)
     pose = Pose(np.eye(4))
     real_launch = wp.launch
     real_tiled = wp.launch_tiled

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from roadreg.camera import Camera
 from roadreg.device import init_warp
 
 REFERENCE = Path(__file__).resolve().parents[2] / "shared" / "bench" / "reference_render.py"
@@ -38,6 +39,12 @@ def frustum_points(n: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
     x = (rng.uniform(-1, 1, n) * z * 0.9).astype(np.float32)
     y = (rng.uniform(-0.2, 1, n) * z * 0.5).astype(np.float32)
     return np.stack([x, y, z], 1), rng.uniform(0, 1, n).astype(np.float32)
+
+
+def frustum_camera(width: int, height: int) -> Camera:
+    """The pinhole camera the frustum points are drawn for: focal 0.8 width (px), centred principal point."""
+    f = width * 0.8
+    return Camera(width, height, [[f, 0, width / 2 - 0.5], [0, f, height / 2 - 0.5], [0, 0, 1]])
 
 
 def timed(fn, wp, reps: int, runs: int) -> float:
@@ -99,7 +106,7 @@ class Yardstick:
         y = YARDSTICK
         pts, vals = frustum_points(y["points"])
         self._render = ReferenceRender(load_reference(path), self._wp, pts, vals, device)
-        self._render.use_camera(y["width"], y["height"], y["width"] * 0.8)
+        self._render.use_camera(y["width"], y["height"], frustum_camera(y["width"], y["height"]).fx)
         self.before_s = self._read()
         self.after_s = float("nan")
 

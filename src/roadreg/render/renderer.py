@@ -301,9 +301,6 @@ class Renderer:
         self._zbuffer(buf, points, R, t, params, float(opts.far))
         self._launch_rows(resolve_zbuffer, shape, [buf.keys, points, self.order, R, t, buf.pixel_points,
                                                    buf.pixel_index])
-        if self.device == "cpu":
-            self._launch_rows(occupied_runs, buf.padded_points.shape, [buf.padded_points, buf.image.next_col],
-                              per_row=True)
         sp = ShadeParams()
         sp.R, sp.t, sp.xi, sp.xi_rel, sp.depth_ref = R, t, float(opts.xi), float(opts.xi_rel), float(opts.depth_ref)
         sp.plane_layer = int(opts.foreground == "plane")
@@ -317,6 +314,9 @@ class Renderer:
             if appearance == "depth":
                 self._depth_shade_direct(buf, opts.depth_ref)
             return buf, cam, 0
+        if self.device == "cpu":  # the CPU's window passes step over empty pixels (kernels.neighbor.ZImage)
+            self._launch_rows(occupied_runs, buf.padded_points.shape, [buf.padded_points, buf.image.next_col],
+                              per_row=True)
         if opts.radius is None:
             self._adaptive_radius(buf, opts)
             radius = -1
