@@ -6,6 +6,7 @@
     python benchmarks/bench_refine.py --method views --real hku-mlcc
     python benchmarks/bench_refine.py --method edges --size 1280x1024 --points 3000000 --samples 5000
     python benchmarks/bench_refine.py --method edges --baseline  # also stop 12's line features, same process
+    python benchmarks/bench_refine.py --method features --real hku-mlcc --baseline  # also least_squares solves
     python benchmarks/bench_refine.py --scenes campus:3,straight-road:2 --photometric-at pixels
 
 Four scenes by default (intersection 2, straight-road 1, campus 1, plaza 2; --scenes preset:seed,...;
@@ -14,8 +15,9 @@ the offset's direction is random with the scene's seed. With --real, the real ca
 those sources instead, each started 1 deg / 0.2 m off its ground truth (the issue's
 protocol): does the refinement move back towards it? Prints each run (end error, RMS px, the reported 1-sigma
 and the end error in multiples of it, seconds) and the means. With
---baseline (edges), every run is repeated right after with stop 12's line features (one coarse-to-fine
-schedule, nearest edges of any direction and polarity) and the two times' median ratio is printed. The machine
+--baseline, every run is repeated right after with the method's baseline (BASELINES: for edges stop 12's line
+features, one coarse-to-fine schedule, nearest edges of any direction and polarity; for features SciPy's
+least_squares in each linearised solve, stop 25's) and the two times' median ratio is printed. The machine
 yardstick (benchmarks/reference.py) is read before and after the runs, and the median time given in its units.
 """
 from __future__ import annotations
@@ -41,8 +43,11 @@ from reference import REFERENCE, Yardstick
 SCENES = (("intersection", 2), ("straight-road", 1), ("campus", 1), ("plaza", 2))
 
 
-BASELINE = {"levels": ((0.25, 6.0), (0.5, 5.0), (1.0, 4.0), (1.0, 2.5)), "coarse_starts": (),
-            "direction_bins": 1, "edge_polarity": False}  # the line features of stop 12
+BASELINES = {  # (label, options changed)
+    "edges": ("stop 12", {"levels": ((0.25, 6.0), (0.5, 5.0), (1.0, 4.0), (1.0, 2.5)), "coarse_starts": (),
+                          "direction_bins": 1, "edge_polarity": False}),
+    "features": ("least_squares", {"features_solver": "least_squares"}),
+}
 
 
 def run(renderer, camera, photo, init, truth, opts, label: str, start: str, times: list | None = None
@@ -69,7 +74,7 @@ def main() -> None:
     ap.add_argument("--points", type=int, default=1_000_000, help="synthetic survey points")
     ap.add_argument("--samples", type=int, default=0, help="3D samples (edges: max_samples; photometric: "
                     "photometric_samples); 0: the options' default")
-    ap.add_argument("--baseline", action="store_true", help="edges: also run stop 12's line features")
+    ap.add_argument("--baseline", action="store_true", help=f"also run the baseline of {', '.join(BASELINES)}")
     ap.add_argument("--scenes", default=",".join(f"{p}:{s}" for p, s in SCENES), help="synthetic preset:seed,...")
     ap.add_argument("--photometric-at", default=RefineOptions.photometric_at, choices=PHOTOMETRIC_AT,
                     help="photometric samples at the cloud points the view shows or at its pixels")
@@ -80,7 +85,8 @@ def main() -> None:
     if args.samples:
         kw = {"max_samples" if args.method == "edges" else "photometric_samples": args.samples}
     opts = RefineOptions(method=args.method, photometric_at=args.photometric_at, **kw)
-    base = dataclasses.replace(opts, **BASELINE) if args.baseline and args.method == "edges" else None
+    base_label, changes = BASELINES.get(args.method, ("", {}))
+    base = dataclasses.replace(opts, **changes) if args.baseline and changes else None
     times, base_times, base_errors = [], [], []
     width, height = (int(v) for v in args.size.split("x"))
     errors = []
@@ -93,7 +99,7 @@ def main() -> None:
             # as registration refines them: clouds without colour or intensity with the options for shaded views
             shaded = resolve_appearance(rc.renderer.cloud, opts.render.appearance) not in ("rgb", "intensity")
             for o, errs, ts, label in ((opts, errors, times, rc.case["id"]),
-                                       (base, base_errors, base_times, rc.case["id"] + " (stop 12)")):
+                                       (base, base_errors, base_times, rc.case["id"] + f" ({base_label})")):
                 if o is not None:
                     o = o.for_shaded_views(o.method) if shaded else o
                     errs.append(run(rc.renderer, rc.camera, rc.photo, init, rc.truth, o, label, "1 deg 0.2 m", ts))
@@ -112,10 +118,10 @@ def main() -> None:
                 init = s.pose.perturbed(d)
             errors.append(run(renderer, s.camera, photo, init, s.pose, opts, f"{preset} {seed}", start, times))
             if base is not None:
-                base_errors.append(run(renderer, s.camera, photo, init, s.pose, base, f"{preset} {seed} (stop 12)",
+                base_errors.append(run(renderer, s.camera, photo, init, s.pose, base, f"{preset} {seed} ({base_label})",
                                        start, base_times))
     yardstick.read_again()
-    for label, errs in ((args.method, errors), ("stop 12", base_errors)):
+    for label, errs in ((args.method, errors), (base_label, base_errors)):
         if errs:
             e = np.array(errs)
             print(f"{label}: mean {np.nanmean(e[:, 0]):.3f} deg, {np.nanmean(e[:, 1]):.3f} m; "

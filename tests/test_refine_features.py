@@ -1,14 +1,17 @@
 """Feature-metric refinement: the residual kernel vs its twin, the Jacobian vs finite differences, the dense
-map's cell convention, convergence on a geometry-only cloud and failure with a reason."""
+map's cell convention, the linearised robust solve vs least_squares, convergence on a geometry-only cloud and
+failure with a reason."""
 import numpy as np
 import pytest
 from conftest import warp_devices
 from roadreg.kernels import reference as ref
+from scipy.optimize import least_squares
 
 from roadreg.errors import InputError
 from roadreg.match.base import DenseFeatures
 from roadreg.pose import Pose, se3_exp
 from roadreg.refine import RefineOptions, refine
+from roadreg.refine.robust import LOSSES, loss_and_derivatives, robust_linear_solve
 
 FX, FY, CX, CY = 500.0, 505.0, 319.5, 239.5  # a 640 x 480 pinhole camera
 SX = SY = 1.0 / 8.0  # one cell per 8 x 8 px: an 80 x 60 map
@@ -95,6 +98,40 @@ def test_dense_map_cells_sit_as_in_an_area_resize():
     assert np.allclose(d, (dense.feats[5, 11] - dense.feats[5, 9]) / 2, atol=1e-6)
 
 
+@pytest.mark.parametrize("loss", LOSSES)
+def test_loss_derivatives_match_finite_differences(loss):
+    z = np.r_[np.linspace(0.01, 0.99, 25), np.linspace(1.01, 40.0, 25)]  # either side of huber's kink at 1
+    h = 1e-6
+    rho, d1, d2 = loss_and_derivatives(z, loss)
+    up, down = loss_and_derivatives(z + h, loss), loss_and_derivatives(z - h, loss)
+    assert np.allclose(d1, (up[0] - down[0]) / (2 * h), rtol=1e-6, atol=1e-9)
+    assert np.allclose(d2, (up[1] - down[1]) / (2 * h), rtol=1e-5, atol=1e-8)
+    assert np.allclose(loss_and_derivatives(np.zeros(1), loss)[:2], [[0.0], [1.0]])  # SciPy's normalisation
+
+
+@pytest.mark.parametrize("loss", LOSSES)
+def test_robust_linear_solve_finds_least_squares_minimum(loss, rng):
+    m, f = 20_000, 0.2
+    J = rng.normal(size=(m, 6)) * np.r_[30.0, 30.0, 10.0, 800.0, 800.0, 300.0]  # a pose Jacobian's spread of scales
+    x_true = rng.normal(size=6) * 1e-3
+    r0 = -J @ x_true + rng.normal(scale=0.05, size=m)
+    outliers = rng.random(m) < 0.3
+    r0[outliers] += rng.uniform(-3.0, 3.0, outliers.sum())
+    x = robust_linear_solve(r0, J, loss, f)
+    ls = least_squares(lambda d: r0 + J @ d, np.zeros(6), jac=lambda d: J, loss=loss, f_scale=f, method="trf",
+                       x_scale="jac", ftol=1e-14, xtol=1e-14, gtol=1e-14, max_nfev=500)
+
+    def cost(d):
+        return 0.5 * f**2 * loss_and_derivatives(((r0 + J @ d) / f) ** 2, loss)[0].sum()
+
+    assert ls.success
+    # one minimum: the parameters agree to 1e-6 of their size, and Newton's cost is not above least_squares'
+    assert np.abs(x - ls.x).max() < 1e-6 * np.abs(ls.x).max()
+    assert cost(x) <= cost(ls.x) * (1 + 1e-12)
+    if loss != "linear":  # the robust losses see through 30 % outliers to within 2 % of the offset
+        assert np.abs(x - x_true).max() < 0.02 * np.abs(x_true).max()
+
+
 def test_features_bring_a_geometry_only_pose_back(shaded_scene):
     s, renderer, photo, start = shaded_scene
     out = refine(renderer, s.camera, photo, start, RefineOptions(method="features"))
@@ -122,6 +159,7 @@ def test_features_options_are_checked():
                        ({"features_samples": 10}, "features_samples"), ({"features_lifts": 0}, "features_lifts"),
                        ({"features_rounds": 0}, "features_rounds"), ({"features_f_scale": 0.0}, "features_f_scale"),
                        ({"features_inlier_px": -1.0}, "features_inlier_px"),
-                       ({"features_min_inliers": 1.0}, "features_min_inliers")):
+                       ({"features_min_inliers": 1.0}, "features_min_inliers"),
+                       ({"features_solver": "lm"}, "features_solver")):
         with pytest.raises(InputError, match=f"features options: need [^;]*{named}"):
             RefineOptions(**bad)

@@ -10,9 +10,10 @@ render the view at the pose, take its descriptor map, lift the cloud points behi
 the descriptors change (the view's xyz map) and keep each one's descriptor as its reference;
 for a pose, project the points onto the photo's descriptor map and minimise, over SE(3), the
 difference of the photo's descriptors there from the references: the Warp kernel
-roadreg.kernels.feature_residual gives residuals and Jacobians, SciPy least_squares (robust loss)
-solves each linearisation, a few rounds a lift. The view is rendered and lifted again a few times
-(options.features_lifts), since samples lifted at one pose hold the solve back towards it.
+roadreg.kernels.feature_residual gives residuals and Jacobians, Newton's method on the robust cost
+(or SciPy least_squares) solves each linearisation, a few rounds a lift. The view is rendered and
+lifted again a few times (options.features_lifts), since samples lifted at one pose hold the solve
+back towards it.
 """
 from __future__ import annotations
 
@@ -31,6 +32,7 @@ from roadreg.refine.geometry import moved, sigmas, working_view
 from roadreg.refine.options import RefineOptions
 from roadreg.refine.report import Refinement
 from roadreg.refine.residuals import FeatureResiduals
+from roadreg.refine.robust import robust_linear_solve
 from roadreg.render import Renderer
 from roadreg.render.fill import fill_holes
 
@@ -69,19 +71,26 @@ def _solve_rounds(res: FeatureResiduals, T: np.ndarray, opts: RefineOptions) -> 
     The descriptors are bilinear between cells and their derivatives central differences over two cells, a
     smoother slope than the bilinear interpolant's own. Solved on the exact residuals, least_squares' trust
     region judged each step by the interpolant's kinked cost and refused to move (0 of 20 steps taken on
-    hku-mlcc poses 0.4-0.8 deg off); on the linearised model, as Gauss-Newton would, it moves them.
+    hku-mlcc poses 0.4-0.8 deg off); on the linearised model, as Gauss-Newton would, it moves them. That model
+    is solved by Newton's method on its robust cost (options.features_solver).
     """
     for _ in range(opts.features_rounds):
-        r0, J0 = res.evaluate(np.zeros(6), T)
-        sol = least_squares(lambda d: r0 + J0 @ d, np.zeros(6), jac=lambda d: J0, loss=opts.loss,
-                            f_scale=opts.features_f_scale, method="trf", x_scale=1.0, max_nfev=opts.features_max_nfev,
-                            ftol=opts.features_tol, xtol=opts.features_tol)
-        T_new = se3_exp(sol.x) @ T
+        T_new = se3_exp(_solve_linearised(*res.evaluate(np.zeros(6), T), opts)) @ T
         d_rot, d_pos = moved(T_new, T)
         T = T_new
         if d_rot < opts.converged_deg and d_pos < opts.converged_m:
             break
     return T
+
+
+def _solve_linearised(r0: np.ndarray, J0: np.ndarray, opts: RefineOptions) -> np.ndarray:
+    """The se(3) step (6,) minimising the robust cost of the linear model r0 + J0 d (options.features_solver)."""
+    if opts.features_solver == "newton":
+        return robust_linear_solve(r0, J0, opts.loss, opts.features_f_scale, opts.features_max_steps,
+                                   opts.features_tol)
+    return least_squares(lambda d: r0 + J0 @ d, np.zeros(6), jac=lambda d: J0, loss=opts.loss,
+                         f_scale=opts.features_f_scale, method="trf", x_scale=1.0, max_nfev=opts.features_max_steps,
+                         ftol=opts.features_tol, xtol=opts.features_tol).x
 
 
 def pixel_misalignment(res: FeatureResiduals, photo_map: DenseFeatures, T: np.ndarray) -> np.ndarray:

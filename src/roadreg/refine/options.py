@@ -7,11 +7,13 @@ from dataclasses import dataclass, field
 from roadreg.edges import EDGE_METHODS
 from roadreg.errors import InputError
 from roadreg.match import MATCHERS
+from roadreg.refine.robust import LOSSES
 from roadreg.render import RenderOptions
 
 
 REFINE_METHODS = ("photometric", "edges", "views", "features")
 PHOTOMETRIC_AT = ("points", "pixels")
+FEATURES_SOLVERS = ("newton", "least_squares")
 
 
 @dataclass(frozen=True)
@@ -130,8 +132,12 @@ class RefineOptions:
     features_lifts: int = 4
     features_f_scale: float = 0.2  # robust loss scale of one descriptor channel (unit descriptors of 64 channels)
     features_rounds: int = 15  # linearised solves per lift at most (ends earlier when the pose stops moving)
-    features_max_nfev: int = 20  # evaluations of each solve at most
-    features_tol: float = 1e-8  # SciPy ftol = xtol of each solve
+    # each linearised solve: "newton" (roadreg.refine.robust) or SciPy's "least_squares" (trf), the same minimum;
+    # least_squares takes an SVD of the 256,000 x 6 Jacobian at every step, Newton 6 x 6 solves: on hku-mlcc the
+    # alignment's solves took 13.5 s of a 77 s registration with least_squares (benchmarks/RESULTS.md, stop 26)
+    features_solver: str = "newton"
+    features_max_steps: int = 20  # Newton steps (least_squares: evaluations) of each solve at most
+    features_tol: float = 1e-8  # each solve's ftol = xtol, as least_squares reads them
     # a sample whose descriptors place it within this (px) is an inlier (a cell is 8 px); fewer than
     # features_min_inliers of them fails the refinement: on a blank photo 4 % were, by chance; on hku-mlcc's photos
     # 44-50 %, on a shaded view of the cloud itself 97 %
@@ -182,11 +188,12 @@ class RefineOptions:
             "features_stride_px >= 1": self.features_stride_px >= 1,
             "features_change_quantile in [0, 1)": 0 <= self.features_change_quantile < 1,
             "features_samples >= min_samples": self.features_samples >= self.min_samples,
-            "features_lifts, features_rounds and features_max_nfev >= 1":
-                min(self.features_lifts, self.features_rounds, self.features_max_nfev) >= 1,
+            "features_lifts, features_rounds and features_max_steps >= 1":
+                min(self.features_lifts, self.features_rounds, self.features_max_steps) >= 1,
             "features_f_scale, features_tol and features_inlier_px > 0":
                 min(self.features_f_scale, self.features_tol, self.features_inlier_px) > 0,
             "features_min_inliers in [0, 1)": 0 <= self.features_min_inliers < 1,
+            f"features_solver in {FEATURES_SOLVERS}": self.features_solver in FEATURES_SOLVERS,
         }
         failed = [rule for rule, ok in features_checks.items() if not ok]
         if failed:
@@ -203,8 +210,8 @@ class RefineOptions:
             raise InputError(f"coarse_check_scale must be in (0, 1], got {self.coarse_check_scale}")
         if self.direction_bins < 1:
             raise InputError(f"direction_bins must be >= 1, got {self.direction_bins}")
-        if self.loss not in ("linear", "huber", "soft_l1", "cauchy", "arctan"):
-            raise InputError(f"unknown loss {self.loss!r}")
+        if self.loss not in LOSSES:
+            raise InputError(f"unknown loss {self.loss!r}; expected one of {', '.join(LOSSES)}")
 
     def for_shaded_views(self, method: str) -> RefineOptions:
         """These options for the headlight-shaded views of a cloud without colour or intensity, refined by
