@@ -73,6 +73,8 @@ def robust_linear_solve(r0: np.ndarray, J: np.ndarray, loss: str, f_scale: float
 
 
 def _newton_step(Jt: np.ndarray, curvature: np.ndarray, rho1: np.ndarray, g: np.ndarray) -> np.ndarray:
+    """-H^-1 g with H = Jt diag(curvature) Jt^T where that is positive definite (its Cholesky factor exists), else
+    with Jt diag(rho1) Jt^T."""
     H = (Jt * curvature) @ Jt.T
     try:
         np.linalg.cholesky(H)
