@@ -102,7 +102,7 @@ def test_dense_map_cells_sit_as_in_an_area_resize():
 def test_loss_derivatives_match_finite_differences(loss):
     z = np.r_[np.linspace(0.01, 0.99, 25), np.linspace(1.01, 40.0, 25)]  # either side of huber's kink at 1
     h = 1e-6
-    rho, d1, d2 = loss_and_derivatives(z, loss)
+    _, d1, d2 = loss_and_derivatives(z, loss)
     up, down = loss_and_derivatives(z + h, loss), loss_and_derivatives(z - h, loss)
     assert np.allclose(d1, (up[0] - down[0]) / (2 * h), rtol=1e-6, atol=1e-9)
     assert np.allclose(d2, (up[1] - down[1]) / (2 * h), rtol=1e-5, atol=1e-8)

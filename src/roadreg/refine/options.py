@@ -133,8 +133,9 @@ class RefineOptions:
     features_f_scale: float = 0.2  # robust loss scale of one descriptor channel (unit descriptors of 64 channels)
     features_rounds: int = 15  # linearised solves per lift at most (ends earlier when the pose stops moving)
     # each linearised solve: "newton" (roadreg.refine.robust) or SciPy's "least_squares" (trf), the same minimum;
-    # least_squares takes an SVD of the 256,000 x 6 Jacobian at every step, Newton 6 x 6 solves: on hku-mlcc the
-    # alignment's solves took 13.5 s of a 77 s registration with least_squares (benchmarks/RESULTS.md, stop 26)
+    # least_squares takes an SVD of the 256,000 x 6 Jacobian at every step, Newton 6 x 6 solves: on hku-mlcc its
+    # solves took 13.5 s of a 77 s registration, and with Newton the alignment runs 2.2 times sooner, its ends within
+    # the scatter a 0.00006 deg change of start gives least_squares' (benchmarks/RESULTS.md, stop 26)
     features_solver: str = "newton"
     features_max_steps: int = 20  # Newton steps (least_squares: evaluations) of each solve at most
     features_tol: float = 1e-8  # each solve's ftol = xtol, as least_squares reads them
