@@ -132,6 +132,16 @@ def test_robust_linear_solve_finds_least_squares_minimum(loss, rng):
         assert np.abs(x - x_true).max() < 0.02 * np.abs(x_true).max()
 
 
+def test_robust_linear_solve_leaves_an_unseen_parameter_alone(rng):
+    J = rng.normal(size=(5000, 6)) * np.r_[30.0, 30.0, 10.0, 800.0, 800.0, 0.0]  # the residuals do not see x[5]
+    x_true = np.r_[rng.normal(size=5) * 1e-3, 0.0]
+    r0 = -J @ x_true + rng.normal(scale=0.05, size=5000)
+    x = robust_linear_solve(r0, J, "cauchy", 0.2)
+    # a singular Hessian: the minimum-norm step leaves x[5] at 0; with every residual and row zero, no step at all
+    assert x[5] == 0.0 and np.abs(x - x_true).max() < 0.02 * np.abs(x_true).max()
+    assert not robust_linear_solve(np.zeros(100), np.zeros((100, 6)), "cauchy", 0.2).any()
+
+
 def test_features_bring_a_geometry_only_pose_back(shaded_scene):
     s, renderer, photo, start = shaded_scene
     out = refine(renderer, s.camera, photo, start, RefineOptions(method="features"))
