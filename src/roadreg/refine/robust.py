@@ -45,28 +45,28 @@ def robust_linear_solve(r0: np.ndarray, J: np.ndarray, loss: str, f_scale: float
     Jt = np.ascontiguousarray(J.T)
     x = np.zeros(Jt.shape[0])
 
-    def cost(x_: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+    def at(x_: np.ndarray) -> tuple[float, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The cost at x_, and there r (M,), z = (r / f)^2, rho'(z) and rho''(z): what the next step needs."""
         r = r0 + x_ @ Jt
         z = (r / f_scale) ** 2
-        return 0.5 * f_scale**2 * float(np.sum(loss_and_derivatives(z, loss)[0])), r, z
+        rho, rho1, rho2 = loss_and_derivatives(z, loss)
+        return 0.5 * f_scale**2 * float(np.sum(rho)), r, z, rho1, rho2
 
-    c, r, z = cost(x)
+    c, r, z, rho1, rho2 = at(x)
     for _ in range(max_steps):
-        _, rho1, rho2 = loss_and_derivatives(z, loss)
-        g = Jt @ (rho1 * r)
-        step = _newton_step(Jt, rho1 + 2.0 * z * rho2, rho1, g)
-        t, c_new = 1.0, np.inf
+        step = _newton_step(Jt, rho1 + 2.0 * z * rho2, rho1, Jt @ (rho1 * r))
+        t = 1.0
         for _ in range(30):
-            c_new, r_new, z_new = cost(x + t * step)
-            if c_new <= c:
+            trial = at(x + t * step)
+            if trial[0] <= c:
                 break
             t *= 0.5
-        if not c_new <= c:  # no step lowers the cost: x is its minimum to rounding
+        if not trial[0] <= c:  # no step lowers the cost: x is its minimum to rounding
             break
         dx = t * step
         x = x + dx
-        converged = c - c_new <= tol * c or np.linalg.norm(dx) <= tol * (tol + np.linalg.norm(x))
-        c, r, z = c_new, r_new, z_new
+        converged = c - trial[0] <= tol * c or np.linalg.norm(dx) <= tol * (tol + np.linalg.norm(x))
+        c, r, z, rho1, rho2 = trial
         if converged:
             break
     return x
