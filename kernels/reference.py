@@ -264,3 +264,19 @@ def feature_residual(points: np.ndarray, R: np.ndarray, t: np.ndarray, fx: float
     dm = np.stack([np.concatenate([g, np.cross(xc, g)], 1) for g in (g_u, g_v)], 1)  # (N, 2, 6)
     J = bilinear(grad_x)[:, :, None] * dm[:, None, 0] + bilinear(grad_y)[:, :, None] * dm[:, None, 1]
     return (np.where(inside[:, None], r, 0.0), np.where(inside[:, None, None], J, 0.0), inside)
+
+
+def robust_sums(residual: np.ndarray, jacobian: np.ndarray, x: np.ndarray, loss: str, f_scale: float) -> np.ndarray:
+    """Per-sample sums (N, 79) of roadreg.kernels.robust_sums.robust_sums for r = residual + jacobian x, with
+    residual (N, C) and jacobian (N, C, 6), float64."""
+    from roadreg.refine.robust import loss_and_derivatives
+
+    J = np.asarray(jacobian, np.float64)
+    r = np.asarray(residual, np.float64) + J @ np.asarray(x, np.float64)
+    z = (r / f_scale) ** 2
+    rho, rho1, rho2 = loss_and_derivatives(z, loss)
+    H = np.einsum("nc,nck,ncm->nkm", rho1 + 2.0 * z * rho2, J, J)
+    H_irls = np.einsum("nc,nck,ncm->nkm", rho1, J, J)
+    n = J.shape[0]
+    return np.concatenate([rho.sum(1)[:, None], np.einsum("nc,nck->nk", rho1 * r, J), H.reshape(n, 36),
+                           H_irls.reshape(n, 36)], 1)

@@ -1,6 +1,6 @@
-"""Feature-metric refinement: the residual kernel vs its twin, the Jacobian vs finite differences, the dense
-map's cell convention, the linearised robust solve vs least_squares, convergence on a geometry-only cloud and
-failure with a reason."""
+"""Feature-metric refinement: the residual and robust-sum kernels vs their twins, the Jacobian vs finite
+differences, the dense map's cell convention, the linearised robust solve vs least_squares (on the host, and
+summed by the kernel), convergence on a geometry-only cloud and failure with a reason."""
 import numpy as np
 import pytest
 from conftest import warp_devices
@@ -11,7 +11,7 @@ from roadreg.errors import InputError
 from roadreg.match.base import DenseFeatures
 from roadreg.pose import Pose, se3_exp
 from roadreg.refine import RefineOptions, refine
-from roadreg.refine.robust import LOSSES, loss_and_derivatives, robust_linear_solve
+from roadreg.refine.robust import LOSSES, DeviceLinearModel, loss_and_derivatives, minimise, robust_linear_solve
 
 FX, FY, CX, CY = 500.0, 505.0, 319.5, 239.5  # a 640 x 480 pinhole camera
 SX = SY = 1.0 / 8.0  # one cell per 8 x 8 px: an 80 x 60 map
@@ -140,6 +140,53 @@ def test_robust_linear_solve_leaves_an_unseen_parameter_alone(rng):
     # a singular Hessian: the minimum-norm step leaves x[5] at 0; with every residual and row zero, no step at all
     assert x[5] == 0.0 and np.abs(x - x_true).max() < 0.02 * np.abs(x_true).max()
     assert not robust_linear_solve(np.zeros(100), np.zeros((100, 6)), "cauchy", 0.2).any()
+
+
+def _float32_problem(rng, n: int, c: int):
+    """Residuals (n, c) and Jacobian (n, c, 6), float32 as the feature kernel leaves them, of a pose offset with
+    30 % outliers, so that huber and arctan are tested past their bends."""
+    J = (rng.normal(size=(n, c, 6)) * np.r_[30.0, 30.0, 10.0, 800.0, 800.0, 300.0]).astype(np.float32)
+    r0 = -J @ (rng.normal(size=6) * 1e-3) + rng.normal(scale=0.05, size=(n, c))
+    outliers = rng.random((n, c)) < 0.3
+    r0[outliers] += rng.uniform(-3.0, 3.0, outliers.sum())
+    return r0.astype(np.float32), J
+
+
+@pytest.mark.parametrize("device", warp_devices())
+@pytest.mark.parametrize("loss", LOSSES)
+def test_robust_sums_kernel_matches_twin(device, loss, rng):
+    import warp as wp
+    from roadreg.kernels.robust_sums import LOSS_IDS, SUM_COLUMNS, robust_cost, robust_sums, vec6d
+
+    assert tuple(LOSS_IDS) == LOSSES
+    n, f = 400, 0.2
+    r0, J = _float32_problem(rng, n, 16)
+    x = rng.normal(size=6) * 1e-3
+    inputs = [wp.array(r0, dtype=float, device=device), wp.array(J, dtype=float, device=device), vec6d(*x),
+              LOSS_IDS[loss], wp.float64(f)]
+    sums = wp.zeros((n, SUM_COLUMNS), dtype=wp.float64, device=device)
+    rho_sums = wp.zeros(n, dtype=wp.float64, device=device)
+    wp.launch(kernel=robust_sums, dim=n, inputs=inputs, outputs=[sums], device=device)
+    wp.launch(kernel=robust_cost, dim=n, inputs=inputs, outputs=[rho_sums], device=device)
+    want = ref.robust_sums(r0, J, x, loss, f)
+    # float64 sums of the same float32 inputs: equal to rounding, column by column (their scales differ by 1e7)
+    assert np.all(np.abs(sums.numpy() - want) <= 1e-11 * np.abs(want).max(axis=0))
+    assert np.allclose(rho_sums.numpy(), want[:, 0], rtol=1e-12, atol=0.0)
+
+
+@pytest.mark.parametrize("device", warp_devices())
+@pytest.mark.parametrize("loss", LOSSES)
+def test_device_model_finds_the_host_model_minimum(device, loss, rng):
+    import warp as wp
+
+    r0, J = _float32_problem(rng, 2000, 16)
+    host = robust_linear_solve(r0.reshape(-1).astype(np.float64), J.reshape(-1, 6).astype(np.float64), loss, 0.2,
+                               max_steps=50, tol=1e-14)
+    model = DeviceLinearModel(wp.array(r0, dtype=float, device=device), wp.array(J, dtype=float, device=device),
+                              loss, 0.2)
+    assert np.abs(minimise(model, 50, 1e-14) - host).max() < 1e-8 * np.abs(host).max()
+    with pytest.raises(ValueError, match="unknown loss"):
+        DeviceLinearModel(model.residual, model.jacobian, "l1", 0.2)
 
 
 def test_features_bring_a_geometry_only_pose_back(shaded_scene):

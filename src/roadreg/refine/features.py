@@ -32,7 +32,7 @@ from roadreg.refine.geometry import moved, sigmas, working_view
 from roadreg.refine.options import RefineOptions
 from roadreg.refine.report import Refinement
 from roadreg.refine.residuals import FeatureResiduals
-from roadreg.refine.robust import robust_linear_solve
+from roadreg.refine.robust import minimise
 from roadreg.render import Renderer
 from roadreg.render.fill import fill_holes
 
@@ -75,7 +75,7 @@ def _solve_rounds(res: FeatureResiduals, T: np.ndarray, opts: RefineOptions) -> 
     is solved by Newton's method on its robust cost (options.features_solver).
     """
     for _ in range(opts.features_rounds):
-        T_new = se3_exp(_solve_linearised(*res.evaluate(np.zeros(6), T), opts)) @ T
+        T_new = se3_exp(_solve_linearised(res, T, opts)) @ T
         d_rot, d_pos = moved(T_new, T)
         T = T_new
         if d_rot < opts.converged_deg and d_pos < opts.converged_m:
@@ -83,11 +83,12 @@ def _solve_rounds(res: FeatureResiduals, T: np.ndarray, opts: RefineOptions) -> 
     return T
 
 
-def _solve_linearised(r0: np.ndarray, J0: np.ndarray, opts: RefineOptions) -> np.ndarray:
-    """The se(3) step (6,) minimising the robust cost of the linear model r0 + J0 d (options.features_solver)."""
+def _solve_linearised(res: FeatureResiduals, T: np.ndarray, opts: RefineOptions) -> np.ndarray:
+    """The se(3) step (6,) minimising the robust cost of the residuals linearised at T (options.features_solver)."""
     if opts.features_solver == "newton":
-        return robust_linear_solve(r0, J0, opts.loss, opts.features_f_scale, opts.features_max_steps,
-                                   opts.features_tol)
+        return minimise(res.linearised(T, opts.loss, opts.features_f_scale), opts.features_max_steps,
+                        opts.features_tol)
+    r0, J0 = res.evaluate(np.zeros(6), T)
     return least_squares(lambda d: r0 + J0 @ d, np.zeros(6), jac=lambda d: J0, loss=opts.loss,
                          f_scale=opts.features_f_scale, method="trf", x_scale=1.0, max_nfev=opts.features_max_steps,
                          ftol=opts.features_tol, xtol=opts.features_tol).x

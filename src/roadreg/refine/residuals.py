@@ -8,6 +8,7 @@ from roadreg.camera import Camera
 from roadreg.device import init_warp, resolve_device
 from roadreg.match.base import DenseFeatures
 from roadreg.pose import se3_exp
+from roadreg.refine.robust import DeviceLinearModel, HostLinearModel
 
 
 class _Samples:
@@ -107,16 +108,35 @@ class FeatureResiduals(_Samples):
         self._inside = wp.zeros(self.n, dtype=int, device=self.device)
         self.inside = np.zeros(self.n, bool)  # of the latest evaluation
 
-    def evaluate(self, delta: np.ndarray, T0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Residuals (N * C,) and Jacobian (N * C, 6), sample-major, at T = exp(delta) T0 (one kernel launch)."""
+    def _launch(self, delta: np.ndarray, T0: np.ndarray) -> None:
         from roadreg.kernels.feature_residual import feature_residual
 
+        self.wp.launch(kernel=feature_residual, dim=self.n,
+                       inputs=self._pose_args(delta, T0) + [float(s) for s in self.cells_per_px] + self._maps
+                       + [self._ref], outputs=[self._res, self._jac, self._inside], device=self.device)
+
+    def evaluate(self, delta: np.ndarray, T0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Residuals (N * C,) and Jacobian (N * C, 6), sample-major, at T = exp(delta) T0 (one kernel launch)."""
+
         def compute():
-            self.wp.launch(kernel=feature_residual, dim=self.n,
-                           inputs=self._pose_args(delta, T0) + [float(s) for s in self.cells_per_px] + self._maps
-                           + [self._ref], outputs=[self._res, self._jac, self._inside], device=self.device)
+            self._launch(delta, T0)
             self.inside = self._inside.numpy().astype(bool)
             return (self._res.numpy().reshape(-1).astype(np.float64),
                     self._jac.numpy().reshape(-1, 6).astype(np.float64))
 
         return self._cached((np.asarray(delta, np.float64).tobytes(), np.asarray(T0, np.float64).tobytes()), compute)
+
+    def evaluate_on_device(self, delta: np.ndarray, T0: np.ndarray) -> tuple:
+        """Residuals (N, C) and Jacobian (N, C, 6) at T = exp(delta) T0, left in Warp arrays on the device (the
+        next launch overwrites them)."""
+        self._launch(delta, T0)
+        return self._res, self._jac
+
+    def linearised(self, T0: np.ndarray, loss: str, f_scale: float) -> HostLinearModel | DeviceLinearModel:
+        """The robust cost of the residuals linearised at T0, in delta. On CUDA the residuals and Jacobian stay
+        on the device, whose kernels sum the cost's terms (DeviceLinearModel); on the CPU they come to NumPy
+        (HostLinearModel), whose matrix products form the 6 x 6 Hessian faster than Warp's one CPU thread a
+        launch (hku-mlcc's alignment: 7.7-9.3 s a run against 8.7-10.4 s; benchmarks/RESULTS.md, stop 27)."""
+        if not self.device.startswith("cuda"):
+            return HostLinearModel(*self.evaluate(np.zeros(6), T0), loss, f_scale)
+        return DeviceLinearModel(*self.evaluate_on_device(np.zeros(6), T0), loss, f_scale)

@@ -6,10 +6,14 @@ Those solves have 256,000 residuals (4,000 samples x 64 descriptor channels), an
 takes an SVD of the whole M x 6 Jacobian at every step: 13.5 s of a 77 s hku-mlcc registration on this
 machine. Newton's steps need only the 6 x 6 Hessian and reach the same minimum (4e-8 apart in the
 parameters on hku-mlcc's solves) in three or four steps, 4-7 times sooner (benchmarks/RESULTS.md, stop 26).
+HostLinearModel sums the cost's terms in NumPy; on CUDA the alignment's solves sum them by kernels on the
+device instead (DeviceLinearModel), so that the Jacobian does not come to the host.
 """
 from __future__ import annotations
 
 import numpy as np
+
+from roadreg.device import init_warp
 
 LOSSES = ("linear", "soft_l1", "huber", "cauchy", "arctan")  # SciPy least_squares' names and definitions
 
@@ -33,51 +37,105 @@ def loss_and_derivatives(z: np.ndarray, loss: str) -> tuple[np.ndarray, np.ndarr
     raise ValueError(f"unknown loss {loss!r}; expected one of {', '.join(LOSSES)}")
 
 
-def robust_linear_solve(r0: np.ndarray, J: np.ndarray, loss: str, f_scale: float, max_steps: int = 20,
-                        tol: float = 1e-8) -> np.ndarray:
-    """x (6,) minimising 0.5 sum f^2 rho(((r0 + J x) / f)^2), f = f_scale, from x = 0; r0 (M,), J (M, 6).
+class HostLinearModel:
+    """The robust cost 0.5 sum f^2 rho(((r0 + J x) / f)^2) of r0 (M,) + J (M, 6) x, f = f_scale, on the host."""
+
+    def __init__(self, r0: np.ndarray, J: np.ndarray, loss: str, f_scale: float):
+        self.r0, self.Jt, self.loss, self.f_scale = r0, np.ascontiguousarray(J.T), loss, f_scale
+
+    def at(self, x: np.ndarray) -> tuple[float, tuple]:
+        """The cost at x, and there r (M,), z = (r / f)^2, rho'(z) and rho''(z): what the next step needs."""
+        r = self.r0 + x @ self.Jt
+        z = (r / self.f_scale) ** 2
+        rho, rho1, rho2 = loss_and_derivatives(z, self.loss)
+        return 0.5 * self.f_scale**2 * float(np.sum(rho)), (r, z, rho1, rho2)
+
+    def step(self, state: tuple) -> np.ndarray:
+        """The Newton step (6,) from the point whose `at` state this is."""
+        r, z, rho1, rho2 = state
+        Jt = self.Jt
+        return _newton_step((Jt * (rho1 + 2.0 * z * rho2)) @ Jt.T, lambda: (Jt * rho1) @ Jt.T, Jt @ (rho1 * r))
+
+
+class DeviceLinearModel:
+    """The same cost for residuals (N, C) and their Jacobian (N, C, 6) left in Warp arrays on their device:
+    the kernels of roadreg.kernels.robust_sums sum each sample's terms there, and only those sums come to the
+    host, where they are added in a fixed order (atomics on the device would add them in a varying one)."""
+
+    def __init__(self, residual, jacobian, loss: str, f_scale: float):
+        from roadreg.kernels.robust_sums import LOSS_IDS, SUM_COLUMNS
+
+        if loss not in LOSS_IDS:
+            raise ValueError(f"unknown loss {loss!r}; expected one of {', '.join(LOSSES)}")
+        wp = self.wp = init_warp()
+        self.residual, self.jacobian, self.loss, self.f_scale = residual, jacobian, LOSS_IDS[loss], f_scale
+        n, device = residual.shape[0], residual.device
+        self.rho_sums = wp.empty(n, dtype=wp.float64, device=device)
+        self.sums = wp.empty((n, SUM_COLUMNS), dtype=wp.float64, device=device)
+
+    def _launch(self, kernel, x: np.ndarray, out) -> np.ndarray:
+        from roadreg.kernels.robust_sums import vec6d
+
+        self.wp.launch(kernel=kernel, dim=self.residual.shape[0],
+                       inputs=[self.residual, self.jacobian, vec6d(*np.asarray(x, np.float64)), self.loss,
+                               self.wp.float64(self.f_scale)], outputs=[out], device=self.residual.device)
+        return out.numpy().sum(axis=0)
+
+    def at(self, x: np.ndarray) -> tuple[float, np.ndarray]:
+        """The cost at x, and x: the next step sums the rest there."""
+        from roadreg.kernels.robust_sums import robust_cost
+
+        return 0.5 * self.f_scale**2 * float(self._launch(robust_cost, x, self.rho_sums)), np.array(x, np.float64)
+
+    def step(self, x: np.ndarray) -> np.ndarray:
+        """The Newton step (6,) from x."""
+        from roadreg.kernels.robust_sums import robust_sums
+
+        s = self._launch(robust_sums, x, self.sums)
+        return _newton_step(s[7:43].reshape(6, 6), lambda: s[43:].reshape(6, 6), s[1:7])
+
+
+def minimise(model: HostLinearModel | DeviceLinearModel, max_steps: int = 20, tol: float = 1e-8) -> np.ndarray:
+    """x (6,) minimising the model's robust cost, from x = 0.
 
     Each step solves with the cost's Hessian J^T diag(rho' + 2 z rho'') J, or with the always positive
     J^T diag(rho') J (a reweighted least-squares step) where outliers make the first indefinite, and halves
     until the cost does not rise. Stops after max_steps, or when a step changes the cost by less than tol of it
     or x by less than tol (tol + |x|), as least_squares' ftol and xtol do.
     """
-    Jt = np.ascontiguousarray(J.T)
-    x = np.zeros(Jt.shape[0])
-
-    def at(x_: np.ndarray) -> tuple[float, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """The cost at x_, and there r (M,), z = (r / f)^2, rho'(z) and rho''(z): what the next step needs."""
-        r = r0 + x_ @ Jt
-        z = (r / f_scale) ** 2
-        rho, rho1, rho2 = loss_and_derivatives(z, loss)
-        return 0.5 * f_scale**2 * float(np.sum(rho)), r, z, rho1, rho2
-
-    c, r, z, rho1, rho2 = at(x)
+    x = np.zeros(6)
+    c, state = model.at(x)
     for _ in range(max_steps):
-        step = _newton_step(Jt, rho1 + 2.0 * z * rho2, rho1, Jt @ (rho1 * r))
+        step = model.step(state)
         t = 1.0
         for _ in range(30):
-            trial = at(x + t * step)
-            if trial[0] <= c:
+            trial, trial_state = model.at(x + t * step)
+            if trial <= c:
                 break
             t *= 0.5
-        if not trial[0] <= c:  # no step lowers the cost: x is its minimum to rounding
+        if not trial <= c:  # no step lowers the cost: x is its minimum to rounding
             break
         dx = t * step
         x = x + dx
-        converged = c - trial[0] <= tol * c or np.linalg.norm(dx) <= tol * (tol + np.linalg.norm(x))
-        c, r, z, rho1, rho2 = trial
+        converged = c - trial <= tol * c or np.linalg.norm(dx) <= tol * (tol + np.linalg.norm(x))
+        c, state = trial, trial_state
         if converged:
             break
     return x
 
 
-def _newton_step(Jt: np.ndarray, curvature: np.ndarray, rho1: np.ndarray, g: np.ndarray) -> np.ndarray:
-    """-H^-1 g with H = Jt diag(curvature) Jt^T where that is positive definite (its Cholesky factor exists), else
-    with Jt diag(rho1) Jt^T."""
-    H = (Jt * curvature) @ Jt.T
+def robust_linear_solve(r0: np.ndarray, J: np.ndarray, loss: str, f_scale: float, max_steps: int = 20,
+                        tol: float = 1e-8) -> np.ndarray:
+    """x (6,) minimising 0.5 sum f^2 rho(((r0 + J x) / f)^2), f = f_scale, from x = 0; r0 (M,), J (M, 6), on
+    the host (`minimise`)."""
+    return minimise(HostLinearModel(r0, J, loss, f_scale), max_steps, tol)
+
+
+def _newton_step(H: np.ndarray, H_irls, g: np.ndarray) -> np.ndarray:
+    """-H^-1 g where H (6, 6) is positive definite (its Cholesky factor exists), else -H_irls()^-1 g (least
+    squares) with the reweighted H_irls() (6, 6)."""
     try:
         np.linalg.cholesky(H)
         return -np.linalg.solve(H, g)
     except np.linalg.LinAlgError:
-        return -np.linalg.lstsq((Jt * rho1) @ Jt.T, g, rcond=None)[0]
+        return -np.linalg.lstsq(H_irls(), g, rcond=None)[0]
