@@ -12,7 +12,7 @@ import json
 import shutil
 from pathlib import Path
 
-from realcases import REALDATA
+REALDATA = Path(__file__).resolve().parents[3] / "shared" / "realdata"  # as benchmarks/realcases.py's
 
 
 def main() -> None:

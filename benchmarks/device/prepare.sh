@@ -7,9 +7,11 @@
 # Then, with the three ONNX models other than xfeat.onnx moved out of data/models for the calls (the tree limit),
 # call 1: carry [".device-warp/part1"], `bash .device-warp/part1/stage.sh`; call 2 at once (the machine goes back
 # after 30 s idle): carry [".device-warp/part2", ".whl", ".device-ref"], `bash benchmarks/device/gpu.sh`.
+# For the real dense map's registration there (gpu_real.sh), also `python benchmarks/device/pack_real.py hku-mlcc
+# .device-real` here, and carry ".device-real" in call 2.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
-for d in /.device-warp/ /.whl/ /.device-ref/; do
+for d in /.device-warp/ /.whl/ /.device-ref/ /.device-real/; do
   grep -qxF "$d" .git/info/exclude 2>/dev/null || echo "$d" >> .git/info/exclude
 done
 WARP_VERSION="${WARP_VERSION:-1.20.1}" bash ../shared/tools/warp-for-device.sh
