@@ -267,7 +267,7 @@ def feature_residual(points: np.ndarray, R: np.ndarray, t: np.ndarray, fx: float
 
 
 def robust_sums(residual: np.ndarray, jacobian: np.ndarray, x: np.ndarray, loss: str, f_scale: float) -> np.ndarray:
-    """Per-sample sums (N, 79) of roadreg.kernels.robust_sums.robust_sums for r = residual + jacobian x, with
+    """Per-sample terms (79, N) of roadreg.kernels.robust_sums.robust_sums for r = residual + jacobian x, with
     residual (N, C) and jacobian (N, C, 6), float64."""
     from roadreg.refine.robust import loss_and_derivatives
 
@@ -279,4 +279,4 @@ def robust_sums(residual: np.ndarray, jacobian: np.ndarray, x: np.ndarray, loss:
     H_irls = np.einsum("nc,nck,ncm->nkm", rho1, J, J)
     n = J.shape[0]
     return np.concatenate([rho.sum(1)[:, None], np.einsum("nc,nck->nk", rho1 * r, J), H.reshape(n, 36),
-                           H_irls.reshape(n, 36)], 1)
+                           H_irls.reshape(n, 36)], 1).T

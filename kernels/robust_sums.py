@@ -1,10 +1,10 @@
 """Per-sample sums of a robust cost's terms for a linear model r = r0 + J x of C rows a sample, in float64.
 
-For each row, z = (r / f)^2 and SciPy least_squares' loss rho (LOSS_IDS) with rho' and rho''. Sample i's
-row of `sums` holds, over its C rows: sum rho (column 0); the gradient sum rho' r J (columns 1-6); the cost's
-Hessian sum (rho' + 2 z rho'') J^T J (columns 7-42, row-major 6 x 6); the reweighted sum rho' J^T J (columns
-43-78). Summing the rows over samples (on the host, in a fixed order) gives what a Newton step needs, without
-moving the (N, C, 6) Jacobian off the device. `robust_cost` gives column 0 alone, for the line search's trials.
+For each row, z = (r / f)^2 and SciPy least_squares' loss rho (LOSS_IDS) with rho' and rho''. sums[k, i]
+holds term k of sample i, summed over its C rows: sum rho (k = 0); the gradient sum rho' r J (k = 1-6); the
+cost's Hessian sum (rho' + 2 z rho'') J^T J (k = 7-42, row-major 6 x 6); the reweighted sum rho' J^T J (k =
+43-78). Adding each term over the samples (on the host, in a fixed order) gives what a Newton step needs,
+without moving the (N, C, 6) Jacobian off the device; sums[0] alone is contiguous, for the line search.
 
 NumPy twin: roadreg.kernels.reference.robust_sums.
 """
@@ -49,32 +49,16 @@ def jacobian_row(jacobian: wp.array3d(dtype=float), i: int, c: int) -> vec6d:
 
 
 @wp.kernel
-def robust_cost(
-    residual: wp.array2d(dtype=float),
-    jacobian: wp.array3d(dtype=float),
-    x: vec6d,
-    loss: int,
-    f_scale: wp.float64,
-    rho_sums: wp.array(dtype=wp.float64),
-):
-    i = wp.tid()
-    rho_sum = wp.float64(0.0)
-    for c in range(residual.shape[1]):
-        r = wp.float64(residual[i, c]) + wp.dot(jacobian_row(jacobian, i, c), x)
-        z = (r / f_scale) * (r / f_scale)
-        rho_sum += loss_terms(z, loss)[0]
-    rho_sums[i] = rho_sum
-
-
-@wp.kernel
 def robust_sums(
     residual: wp.array2d(dtype=float),
     jacobian: wp.array3d(dtype=float),
     x: vec6d,
     loss: int,
     f_scale: wp.float64,
+    cost_only: int,
     sums: wp.array2d(dtype=wp.float64),
 ):
+    """Sample i's terms into sums[:, i]; with cost_only != 0, sums[0, i] alone (the line search's trials)."""
     i = wp.tid()
     rho_sum = wp.float64(0.0)
     g = vec6d()
@@ -86,13 +70,16 @@ def robust_sums(
         z = (r / f_scale) * (r / f_scale)
         terms = loss_terms(z, loss)
         rho_sum += terms[0]
-        g += (terms[1] * r) * j
-        JJ = wp.outer(j, j)
-        H += (terms[1] + wp.float64(2.0) * z * terms[2]) * JJ
-        H_irls += terms[1] * JJ
-    sums[i, 0] = rho_sum
+        if cost_only == 0:
+            g += (terms[1] * r) * j
+            JJ = wp.outer(j, j)
+            H += (terms[1] + wp.float64(2.0) * z * terms[2]) * JJ
+            H_irls += terms[1] * JJ
+    sums[0, i] = rho_sum
+    if cost_only != 0:
+        return
     for k in range(6):
-        sums[i, 1 + k] = g[k]
+        sums[1 + k, i] = g[k]
         for m in range(6):
-            sums[i, 7 + 6 * k + m] = H[k, m]
-            sums[i, 43 + 6 * k + m] = H_irls[k, m]
+            sums[7 + 6 * k + m, i] = H[k, m]
+            sums[43 + 6 * k + m, i] = H_irls[k, m]

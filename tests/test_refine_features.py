@@ -156,22 +156,23 @@ def _float32_problem(rng, n: int, c: int):
 @pytest.mark.parametrize("loss", LOSSES)
 def test_robust_sums_kernel_matches_twin(device, loss, rng):
     import warp as wp
-    from roadreg.kernels.robust_sums import LOSS_IDS, SUM_COLUMNS, robust_cost, robust_sums, vec6d
+    from roadreg.kernels.robust_sums import LOSS_IDS, SUM_COLUMNS, robust_sums, vec6d
 
     assert tuple(LOSS_IDS) == LOSSES
     n, f = 400, 0.2
     r0, J = _float32_problem(rng, n, 16)
     x = rng.normal(size=6) * 1e-3
+    want = ref.robust_sums(r0, J, x, loss, f)
     inputs = [wp.array(r0, dtype=float, device=device), wp.array(J, dtype=float, device=device), vec6d(*x),
               LOSS_IDS[loss], wp.float64(f)]
-    sums = wp.zeros((n, SUM_COLUMNS), dtype=wp.float64, device=device)
-    rho_sums = wp.zeros(n, dtype=wp.float64, device=device)
-    wp.launch(kernel=robust_sums, dim=n, inputs=inputs, outputs=[sums], device=device)
-    wp.launch(kernel=robust_cost, dim=n, inputs=inputs, outputs=[rho_sums], device=device)
-    want = ref.robust_sums(r0, J, x, loss, f)
-    # float64 sums of the same float32 inputs: equal to rounding, column by column (their scales differ by 1e7)
-    assert np.all(np.abs(sums.numpy() - want) <= 1e-11 * np.abs(want).max(axis=0))
-    assert np.allclose(rho_sums.numpy(), want[:, 0], rtol=1e-12, atol=0.0)
+    for cost_only in (0, 1):
+        sums = wp.zeros((SUM_COLUMNS, n), dtype=wp.float64, device=device)
+        wp.launch(kernel=robust_sums, dim=n, inputs=inputs + [cost_only], outputs=[sums], device=device)
+        got = sums.numpy()
+        if cost_only:  # the cost's terms alone, the others left as they were
+            assert np.allclose(got[0], want[0], rtol=1e-12, atol=0.0) and not got[1:].any()
+        else:  # float64 sums of the same float32 inputs: equal to rounding, term by term (scales differ by 1e7)
+            assert np.all(np.abs(got - want) <= 1e-11 * np.abs(want).max(axis=1, keepdims=True))
 
 
 @pytest.mark.parametrize("device", warp_devices())

@@ -67,31 +67,26 @@ class DeviceLinearModel:
 
         if loss not in LOSS_IDS:
             raise ValueError(f"unknown loss {loss!r}; expected one of {', '.join(LOSSES)}")
-        wp = self.wp = init_warp()
+        self.wp = init_warp()
         self.residual, self.jacobian, self.loss, self.f_scale = residual, jacobian, LOSS_IDS[loss], f_scale
-        n, device = residual.shape[0], residual.device
-        self.rho_sums = wp.empty(n, dtype=wp.float64, device=device)
-        self.sums = wp.empty((n, SUM_COLUMNS), dtype=wp.float64, device=device)
+        self.sums = self.wp.empty((SUM_COLUMNS, residual.shape[0]), dtype=self.wp.float64, device=residual.device)
 
-    def _launch(self, kernel, x: np.ndarray, out) -> np.ndarray:
-        from roadreg.kernels.robust_sums import vec6d
+    def _sums(self, x: np.ndarray, cost_only: bool) -> np.ndarray:
+        from roadreg.kernels.robust_sums import robust_sums, vec6d
 
-        self.wp.launch(kernel=kernel, dim=self.residual.shape[0],
+        self.wp.launch(kernel=robust_sums, dim=self.residual.shape[0],
                        inputs=[self.residual, self.jacobian, vec6d(*np.asarray(x, np.float64)), self.loss,
-                               self.wp.float64(self.f_scale)], outputs=[out], device=self.residual.device)
-        return out.numpy().sum(axis=0)
+                               self.wp.float64(self.f_scale), int(cost_only)], outputs=[self.sums],
+                       device=self.residual.device)
+        return self.sums[0].numpy().sum() if cost_only else self.sums.numpy().sum(axis=1)
 
     def at(self, x: np.ndarray) -> tuple[float, np.ndarray]:
         """The cost at x, and x: the next step sums the rest there."""
-        from roadreg.kernels.robust_sums import robust_cost
-
-        return 0.5 * self.f_scale**2 * float(self._launch(robust_cost, x, self.rho_sums)), np.array(x, np.float64)
+        return 0.5 * self.f_scale**2 * float(self._sums(x, cost_only=True)), np.array(x, np.float64)
 
     def step(self, x: np.ndarray) -> np.ndarray:
         """The Newton step (6,) from x."""
-        from roadreg.kernels.robust_sums import robust_sums
-
-        s = self._launch(robust_sums, x, self.sums)
+        s = self._sums(x, cost_only=False)
         return _newton_step(s[7:43].reshape(6, 6), lambda: s[43:].reshape(6, 6), s[1:7])
 
 
