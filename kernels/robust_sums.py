@@ -13,7 +13,7 @@ import warp as wp
 wp.set_module_options({"enable_backward": False})
 
 LOSS_IDS = {"linear": 0, "soft_l1": 1, "huber": 2, "cauchy": 3, "arctan": 4}
-SUM_COLUMNS = 79
+SUM_TERMS = 79
 
 vec6d = wp.types.vector(length=6, dtype=wp.float64)
 mat66d = wp.types.matrix(shape=(6, 6), dtype=wp.float64)

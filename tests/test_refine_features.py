@@ -156,7 +156,7 @@ def _float32_problem(rng, n: int, c: int):
 @pytest.mark.parametrize("loss", LOSSES)
 def test_robust_sums_kernel_matches_twin(device, loss, rng):
     import warp as wp
-    from roadreg.kernels.robust_sums import LOSS_IDS, SUM_COLUMNS, robust_sums, vec6d
+    from roadreg.kernels.robust_sums import LOSS_IDS, SUM_TERMS, robust_sums, vec6d
 
     assert tuple(LOSS_IDS) == LOSSES
     n, f = 400, 0.2
@@ -166,7 +166,7 @@ def test_robust_sums_kernel_matches_twin(device, loss, rng):
     inputs = [wp.array(r0, dtype=float, device=device), wp.array(J, dtype=float, device=device), vec6d(*x),
               LOSS_IDS[loss], wp.float64(f)]
     for cost_only in (0, 1):
-        sums = wp.zeros((SUM_COLUMNS, n), dtype=wp.float64, device=device)
+        sums = wp.zeros((SUM_TERMS, n), dtype=wp.float64, device=device)
         wp.launch(kernel=robust_sums, dim=n, inputs=inputs + [cost_only], outputs=[sums], device=device)
         got = sums.numpy()
         if cost_only:  # the cost's terms alone, the others left as they were

@@ -134,7 +134,7 @@ class FeatureResiduals(_Samples):
 
     def linearised(self, T0: np.ndarray, loss: str, f_scale: float) -> HostLinearModel | DeviceLinearModel:
         """The robust cost of the residuals linearised at T0, in delta. On CUDA the residuals and Jacobian stay
-        on the device, whose kernels sum the cost's terms (DeviceLinearModel); on the CPU they come to NumPy
+        on the device, whose kernel sums the cost's terms (DeviceLinearModel); on the CPU they come to NumPy
         (HostLinearModel), whose matrix products form the 6 x 6 Hessian faster than Warp's one CPU thread a
         launch (hku-mlcc's alignment: 8.4-10.0 s a run against 12.5-14.9 s; benchmarks/RESULTS.md, stop 27)."""
         if not self.device.startswith("cuda"):

@@ -6,7 +6,7 @@ Those solves have 256,000 residuals (4,000 samples x 64 descriptor channels), an
 takes an SVD of the whole M x 6 Jacobian at every step: 13.5 s of a 77 s hku-mlcc registration on this
 machine. Newton's steps need only the 6 x 6 Hessian and reach the same minimum (4e-8 apart in the
 parameters on hku-mlcc's solves) in three or four steps, 4-7 times sooner (benchmarks/RESULTS.md, stop 26).
-HostLinearModel sums the cost's terms in NumPy; on CUDA the alignment's solves sum them by kernels on the
+HostLinearModel sums the cost's terms in NumPy; on CUDA the alignment's solves sum them by a kernel on the
 device instead (DeviceLinearModel), so that the Jacobian does not come to the host.
 """
 from __future__ import annotations
@@ -59,17 +59,17 @@ class HostLinearModel:
 
 class DeviceLinearModel:
     """The same cost for residuals (N, C) and their Jacobian (N, C, 6) left in Warp arrays on their device:
-    the kernels of roadreg.kernels.robust_sums sum each sample's terms there, and only those sums come to the
+    the kernel roadreg.kernels.robust_sums sums each sample's terms there, and only those sums come to the
     host, where they are added in a fixed order (atomics on the device would add them in a varying one)."""
 
     def __init__(self, residual, jacobian, loss: str, f_scale: float):
-        from roadreg.kernels.robust_sums import LOSS_IDS, SUM_COLUMNS
+        from roadreg.kernels.robust_sums import LOSS_IDS, SUM_TERMS
 
         if loss not in LOSS_IDS:
             raise ValueError(f"unknown loss {loss!r}; expected one of {', '.join(LOSSES)}")
         self.wp = init_warp()
         self.residual, self.jacobian, self.loss, self.f_scale = residual, jacobian, LOSS_IDS[loss], f_scale
-        self.sums = self.wp.empty((SUM_COLUMNS, residual.shape[0]), dtype=self.wp.float64, device=residual.device)
+        self.sums = self.wp.empty((SUM_TERMS, residual.shape[0]), dtype=self.wp.float64, device=residual.device)
 
     def _sums(self, x: np.ndarray, cost_only: bool) -> np.ndarray:
         from roadreg.kernels.robust_sums import robust_sums, vec6d
