@@ -33,7 +33,7 @@ def test_pnp_recovers_a_pose_through_outliers_at_utm_coordinates(rng):
     assert res.rmse_px < 1.0 and res.spread > 0.5
 
 
-def test_pnp_runs_average_the_consenting_poses_deterministically(rng):
+def test_pnp_runs_average_the_consenting_poses_deterministically(rng, monkeypatch):
     camera = Camera(1280, 720, [[900.0, 0, 640.2], [0, 901.0, 359.6], [0, 0, 1]])
     truth = Pose.from_heading(ORIGIN + [3.0, -2.0, 8.0], 37.0, 18.0, 0.4)
     uv = rng.uniform([0, 0], [1280, 720], (400, 2))
@@ -53,6 +53,10 @@ def test_pnp_runs_average_the_consenting_poses_deterministically(rng):
     assert six.inliers == int((err < 6.0).sum())
     assert np.isclose(six.rmse_px, np.sqrt(np.mean(err[err < 6.0] ** 2)))
     assert abs(six.inliers - one.inliers) <= 0.05 * one.inliers
+    # the runs go in threads; one after another they give the same pose to the bit
+    monkeypatch.setattr("roadreg.initial.pnp.os.cpu_count", lambda: 1)
+    in_turn = solve_pnp(noisy, xyz_world, camera, ORIGIN, 6.0, runs=6)
+    assert np.array_equal(six.pose.T_cam_from_world, in_turn.pose.T_cam_from_world)
 
 
 def test_pnp_fails_with_too_few_points():

@@ -1,6 +1,8 @@
 """2D-3D correspondences from a rendered view and robust PnP (USAC/MAGSAC, then Levenberg-Marquardt)."""
 from __future__ import annotations
 
+import os
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import cv2
@@ -61,8 +63,7 @@ def solve_pnp(uv_px: np.ndarray, xyz_world: np.ndarray, camera: Camera, origin_w
     img = np.ascontiguousarray(uv_px, dtype=np.float64)
     dist = camera.dist if camera.dist.size else None
     found, reason = [], None
-    for state in range(runs):
-        run = _ransac_lm(obj, img, camera, dist, threshold_px, state)
+    for run in _each_state(lambda state: _ransac_lm(obj, img, camera, dist, threshold_px, state), runs):
         if isinstance(run, str):
             reason = run
         else:
@@ -80,6 +81,15 @@ def solve_pnp(uv_px: np.ndarray, xyz_world: np.ndarray, camera: Camera, origin_w
     T_local_from_world = np.eye(4)
     T_local_from_world[:3, 3] = -np.asarray(origin_world, np.float64)
     return PnPResult(True, None, Pose(T_cam_from_local @ T_local_from_world), int(inl.size), spread, rmse, m)
+
+
+def _each_state(solve, runs: int) -> list:
+    """solve(state) for states 0..runs-1, in order; the runs in threads (OpenCV releases the GIL, and each run's
+    random state is its own, so the results are those of one run after another)."""
+    if runs == 1:
+        return [solve(0)]
+    with ThreadPoolExecutor(max_workers=min(runs, os.cpu_count() or 1)) as pool:
+        return list(pool.map(solve, range(runs)))
 
 
 def _ransac_lm(obj: np.ndarray, img: np.ndarray, camera: Camera, dist: np.ndarray | None, threshold_px: float,
