@@ -3,8 +3,17 @@
 # 1280x1024 against 2.96 M points, geometry only) on CUDA, its log also under $OUT. Call 2 carries
 # [".device-warp/part2", ".whl", ".device-ref", ".device-real"], the last made here first by
 # `python benchmarks/device/pack_real.py hku-mlcc .device-real`; POSITIONS picks the rough positions (0,1,2).
+# BASELINE=.device-baseline (made here by `python benchmarks/device/pack_baseline.py COMMIT .device-baseline`,
+# and carried too) then times the library as at COMMIT in the same call, from BASELINE_POSITIONS (POSITIONS).
 source benchmarks/device/setup.sh || exit 1
 set -o pipefail
-timeout 500 python3 benchmarks/bench_accuracy.py real --device cuda --sources hku-mlcc --realdata .device-real \
-  --positions "${POSITIONS:-0,1,2}" --pitches 0,12 --reference .device-ref/reference_render.py 2>&1 \
-  | grep -v "warning" | tee "$OUT/real.txt"
+bench() {
+  timeout "$1" python3 benchmarks/bench_accuracy.py real --device cuda --sources hku-mlcc --realdata .device-real \
+    --positions "$2" --pitches 0,12 --reference .device-ref/reference_render.py 2>&1 | grep -v "warning" | tee "$3"
+}
+bench 500 "${POSITIONS:-0,1,2}" "$OUT/real.txt"
+if [ -n "${BASELINE:-}" ]; then
+  removed="$(realpath "$BASELINE/removed.txt")" || exit 1
+  cp -r "$BASELINE"/roadreg /tmp/pkg/ && (cd /tmp/pkg && xargs -r rm -f < "$removed") || exit 1
+  bench 300 "${BASELINE_POSITIONS:-${POSITIONS:-0,1,2}}" "$OUT/real_baseline.txt"
+fi

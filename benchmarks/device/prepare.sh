@@ -8,10 +8,12 @@
 # call 1: carry [".device-warp/part1"], `bash .device-warp/part1/stage.sh`; call 2 at once (the machine goes back
 # after 30 s idle): carry [".device-warp/part2", ".whl", ".device-ref"], `bash benchmarks/device/gpu.sh`.
 # For the real dense map's registration there (gpu_real.sh), also `python benchmarks/device/pack_real.py hku-mlcc
-# .device-real` here, and carry ".device-real" in call 2.
+# .device-real` here, and carry ".device-real" in call 2; to time an earlier commit's library in the same call,
+# `python benchmarks/device/pack_baseline.py COMMIT .device-baseline`, carry ".device-baseline" too and run
+# `BASELINE=.device-baseline bash benchmarks/device/gpu_real.sh`.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
-for d in /.device-warp/ /.whl/ /.device-ref/ /.device-real/; do
+for d in /.device-warp/ /.whl/ /.device-ref/ /.device-real/ /.device-baseline/; do
   grep -qxF "$d" .git/info/exclude 2>/dev/null || echo "$d" >> .git/info/exclude
 done
 WARP_VERSION="${WARP_VERSION:-1.20.1}" bash ../shared/tools/warp-for-device.sh
