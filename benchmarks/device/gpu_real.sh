@@ -14,6 +14,7 @@ bench() {
 bench 500 "${POSITIONS:-0,1,2}" "$OUT/real.txt"
 if [ -n "${BASELINE:-}" ]; then
   removed="$(realpath "$BASELINE/removed.txt")" || exit 1
-  cp -r "$BASELINE"/roadreg /tmp/pkg/ && (cd /tmp/pkg && xargs -r rm -f < "$removed") || exit 1
+  { [ ! -d "$BASELINE/roadreg" ] || cp -r "$BASELINE"/roadreg /tmp/pkg/; } && (cd /tmp/pkg && xargs -r rm -f < "$removed") \
+    || exit 1
   bench 300 "${BASELINE_POSITIONS:-${POSITIONS:-0,1,2}}" "$OUT/real_baseline.txt"
 fi

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
@@ -83,7 +84,7 @@ def solve_pnp(uv_px: np.ndarray, xyz_world: np.ndarray, camera: Camera, origin_w
     return PnPResult(True, None, Pose(T_cam_from_local @ T_local_from_world), int(inl.size), spread, rmse, m)
 
 
-def _each_state(solve, runs: int) -> list:
+def _each_state(solve: Callable[[int], object], runs: int) -> list:
     """solve(state) for states 0..runs-1, in order; the runs in threads (OpenCV releases the GIL, and each run's
     random state is its own, so the results are those of one run after another)."""
     if runs == 1:
