@@ -11,7 +11,7 @@ from roadreg.errors import InputError
 from roadreg.match.base import DenseFeatures
 from roadreg.pose import Pose, se3_exp
 from roadreg.refine import RefineOptions, refine
-from roadreg.refine.robust import LOSSES, DeviceLinearModel, loss_and_derivatives, minimise, robust_linear_solve
+from roadreg.refine.robust import LOSSES, DeviceLinearModel, HostLinearModel, loss_and_derivatives, minimise
 
 FX, FY, CX, CY = 500.0, 505.0, 319.5, 239.5  # a 640 x 480 pinhole camera
 SX = SY = 1.0 / 8.0  # one cell per 8 x 8 px: an 80 x 60 map
@@ -107,6 +107,12 @@ def test_loss_derivatives_match_finite_differences(loss):
     assert np.allclose(d1, (up[0] - down[0]) / (2 * h), rtol=1e-6, atol=1e-9)
     assert np.allclose(d2, (up[1] - down[1]) / (2 * h), rtol=1e-5, atol=1e-8)
     assert np.allclose(loss_and_derivatives(np.zeros(1), loss)[:2], [[0.0], [1.0]])  # SciPy's normalisation
+
+
+def robust_linear_solve(r0: np.ndarray, J: np.ndarray, loss: str, f_scale: float, max_steps: int = 20,
+                        tol: float = 1e-8) -> np.ndarray:
+    """x (6,) minimising the robust cost of r0 (M,) + J (M, 6) x on the host."""
+    return minimise(HostLinearModel(r0, J, loss, f_scale), max_steps, tol)
 
 
 @pytest.mark.parametrize("loss", LOSSES)

@@ -126,12 +126,6 @@ class FeatureResiduals(_Samples):
 
         return self._cached((np.asarray(delta, np.float64).tobytes(), np.asarray(T0, np.float64).tobytes()), compute)
 
-    def evaluate_on_device(self, delta: np.ndarray, T0: np.ndarray) -> tuple:
-        """Residuals (N, C) and Jacobian (N, C, 6) at T = exp(delta) T0, left in Warp arrays on the device (the
-        next launch overwrites them)."""
-        self._launch(delta, T0)
-        return self._res, self._jac
-
     def linearised(self, T0: np.ndarray, loss: str, f_scale: float) -> HostLinearModel | DeviceLinearModel:
         """The robust cost of the residuals linearised at T0, in delta. On CUDA the residuals and Jacobian stay
         on the device, whose kernel sums the cost's terms (DeviceLinearModel); on the CPU they come to NumPy
@@ -139,4 +133,5 @@ class FeatureResiduals(_Samples):
         launch (hku-mlcc's alignment: 8.4-10.0 s a run against 12.5-14.9 s; benchmarks/RESULTS.md, stop 27)."""
         if not self.device.startswith("cuda"):
             return HostLinearModel(*self.evaluate(np.zeros(6), T0), loss, f_scale)
-        return DeviceLinearModel(*self.evaluate_on_device(np.zeros(6), T0), loss, f_scale)
+        self._launch(np.zeros(6), T0)  # the model reads the kernel's arrays, which the next launch overwrites
+        return DeviceLinearModel(self._res, self._jac, loss, f_scale)

@@ -119,13 +119,6 @@ def minimise(model: HostLinearModel | DeviceLinearModel, max_steps: int = 20, to
     return x
 
 
-def robust_linear_solve(r0: np.ndarray, J: np.ndarray, loss: str, f_scale: float, max_steps: int = 20,
-                        tol: float = 1e-8) -> np.ndarray:
-    """x (6,) minimising 0.5 sum f^2 rho(((r0 + J x) / f)^2), f = f_scale, from x = 0; r0 (M,), J (M, 6), on
-    the host (`minimise`)."""
-    return minimise(HostLinearModel(r0, J, loss, f_scale), max_steps, tol)
-
-
 def _newton_step(H: np.ndarray, H_irls, g: np.ndarray) -> np.ndarray:
     """-H^-1 g where H (6, 6) is positive definite (its Cholesky factor exists), else -H_irls()^-1 g (least
     squares) with the reweighted H_irls() (6, 6)."""
