@@ -327,6 +327,35 @@ def test_refinement_is_deterministic_for_a_seed(self_scene):
     assert c.pose.rotation_error_deg(a.pose) < 0.05 and c.pose.centre_error_m(a.pose) < 0.02
 
 
+def test_edge_levels_made_in_the_background_give_the_same_pose(self_scene, monkeypatch):
+    """The photo's edge fields per scale, made in a background thread while the coarse starts run, end at the
+    pose of fields made where first needed, bit for bit; each scale's field is made once."""
+    import threading
+
+    import roadreg.refine.edges as edges
+
+    s, renderer, photo = self_scene
+    start = s.pose.perturbed(np.r_[0.05, 0.0, 0.0, 0.0, np.radians(0.3), 0.0])
+    opts = RefineOptions(method="edges", coarse_starts=(((0.25, 6.0),), ((0.125, 8.0), (0.25, 6.0))))
+    made = []
+    real_make = edges._LineFeatures._make_level
+
+    def recording_make(self, scale):
+        made.append((scale, threading.current_thread().name.startswith("roadreg-edge-levels")))
+        return real_make(self, scale)
+
+    monkeypatch.setattr(edges._LineFeatures, "_make_level", recording_make)
+    background = refine(renderer, s.camera, photo, start, opts)
+    assert sorted(made) == [(0.125, True), (0.25, True), (0.5, True), (1.0, True)]
+    made.clear()
+    monkeypatch.setattr(edges._LineFeatures, "prefetch", lambda self, scales, pool: None)
+    in_turn = refine(renderer, s.camera, photo, start, opts)
+    assert made == [(0.25, False), (0.125, False), (0.5, False), (1.0, False)]  # the order the runs need them
+    assert background.success and in_turn.success
+    assert np.array_equal(background.pose.T_cam_from_world, in_turn.pose.T_cam_from_world)
+    assert background.pose.rotation_error_deg(s.pose) < 0.1
+
+
 def _blas_thread_counts() -> set[int]:
     """The thread counts of the BLAS libraries loaded in this process (NumPy's and SciPy's OpenBLAS)."""
     from threadpoolctl import threadpool_info

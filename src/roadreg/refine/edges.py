@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import logging
 import time
+from concurrent.futures import Future, ThreadPoolExecutor
+from typing import Iterable
 
 import cv2
 import numpy as np
@@ -29,21 +31,33 @@ class _LineFeatures:
     def __init__(self, renderer: Renderer, cam_full: Camera, photo_full: np.ndarray, opts: RefineOptions):
         self.renderer, self.cam_full, self.photo_full, self.opts = renderer, cam_full, photo_full, opts
         self.cos_max = np.cos(np.radians(opts.max_normal_angle_deg))
-        self._levels: dict[float, tuple[Camera, np.ndarray, EdgeField]] = {}
+        self._levels: dict[float, Future] = {}  # (camera, photo, field) by scale, some made in the background
         self._views: dict[tuple[float, bytes], RenderResult] = {}  # coarse views by (scale, pose)
 
     def level(self, scale: float) -> tuple[Camera, np.ndarray, EdgeField]:
         """The camera, photo and photo edge field at `scale` of the working size."""
         if scale not in self._levels:
-            opts = self.opts
-            cam = self.cam_full.scaled(scale) if scale < 1.0 else self.cam_full
-            photo = (cv2.resize(self.photo_full, cam.size, interpolation=cv2.INTER_AREA) if scale < 1.0
-                     else self.photo_full)
-            mask, gradient = edges_and_gradient(photo, opts.edges, model=opts.edge_model)
-            field = EdgeField.from_mask(mask, bins=opts.direction_bins, bin_width_deg=opts.max_normal_angle_deg,
-                                        gradient=gradient if opts.edge_polarity else None)
-            self._levels[scale] = (cam, photo, field)
-        return self._levels[scale]
+            self._levels[scale] = Future()
+            self._levels[scale].set_result(self._make_level(scale))
+        return self._levels[scale].result()
+
+    def prefetch(self, scales: Iterable[float], pool: ThreadPoolExecutor) -> None:
+        """Make the levels at `scales` in `pool`, in that order, while the caller renders and solves: a level
+        depends on the photo alone, and the solves leave a core idle (issue 6's speed case: benchmarks/RESULTS.md,
+        stop 29)."""
+        for scale in dict.fromkeys(scales):
+            if scale not in self._levels:
+                self._levels[scale] = pool.submit(self._make_level, scale)
+
+    def _make_level(self, scale: float) -> tuple[Camera, np.ndarray, EdgeField]:
+        opts = self.opts
+        cam = self.cam_full.scaled(scale) if scale < 1.0 else self.cam_full
+        photo = (cv2.resize(self.photo_full, cam.size, interpolation=cv2.INTER_AREA) if scale < 1.0
+                 else self.photo_full)
+        mask, gradient = edges_and_gradient(photo, opts.edges, model=opts.edge_model)
+        field = EdgeField.from_mask(mask, bins=opts.direction_bins, bin_width_deg=opts.max_normal_angle_deg,
+                                    gradient=gradient if opts.edge_polarity else None)
+        return cam, photo, field
 
     def view(self, scale: float, T: np.ndarray) -> RenderResult:
         """The view at `scale` from T_cam_from_world; views below full scale are kept for the coarse starts."""
@@ -138,7 +152,13 @@ def refine_edges(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, ini
     def failed(reason: str, **kw) -> Refinement:
         return Refinement(False, reason, None, timings_s={"refine": time.perf_counter() - t0}, **kw)
 
-    out = work.run(opts.levels, work.coarse_start(initial.T_cam_from_world.copy()))
+    pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="roadreg-edge-levels")
+    try:
+        coarse = [scale for levels in opts.coarse_starts for scale, _ in levels]
+        work.prefetch(coarse + [opts.coarse_check_scale] * bool(coarse) + [scale for scale, _ in opts.levels], pool)
+        out = work.run(opts.levels, work.coarse_start(initial.T_cam_from_world.copy()))
+    finally:
+        pool.shutdown(cancel_futures=True)
     if isinstance(out, str):
         return failed(out)
     T, res, view_normal, field = out
