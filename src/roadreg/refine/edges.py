@@ -37,8 +37,9 @@ class _LineFeatures:
     def level(self, scale: float) -> tuple[Camera, np.ndarray, EdgeField]:
         """The camera, photo and photo edge field at `scale` of the working size."""
         if scale not in self._levels:
-            self._levels[scale] = Future()
-            self._levels[scale].set_result(self._make_level(scale))
+            made = Future()
+            made.set_result(self._make_level(scale))
+            self._levels[scale] = made
         return self._levels[scale].result()
 
     def prefetch(self, scales: Iterable[float], pool: ThreadPoolExecutor) -> None:
@@ -155,7 +156,8 @@ def refine_edges(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, ini
     pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="roadreg-edge-levels")
     try:
         coarse = [scale for levels in opts.coarse_starts for scale, _ in levels]
-        work.prefetch(coarse + [opts.coarse_check_scale] * bool(coarse) + [scale for scale, _ in opts.levels], pool)
+        check = [opts.coarse_check_scale] if coarse else []  # the NCC choice among the coarse starts' ends
+        work.prefetch(coarse + check + [scale for scale, _ in opts.levels], pool)
         out = work.run(opts.levels, work.coarse_start(initial.T_cam_from_world.copy()))
     finally:
         pool.shutdown(cancel_futures=True)
