@@ -252,6 +252,39 @@ def test_geometry_only_clouds_are_refined_by_pooled_views(scene, monkeypatch):
         RegisterOptions(shaded_method="sam")
 
 
+def test_pooled_views_that_contradict_the_initial_pose_refuse_it(scene, monkeypatch):
+    """Pooled views whose pose ends beyond the move bound speak against the initial pose: the registration
+    fails with their reason, no pose claimed. Other failures of theirs (too few matches) leave the verified
+    initial pose reported, and so does a local method that runs away."""
+    import dataclasses
+    import importlib
+
+    from roadreg.initial import InitialGuess
+    from roadreg.pipeline import RegisterOptions, register
+    from roadreg.refine import Refinement
+
+    cloud = dataclasses.replace(read_cloud(scene / "cloud.laz"), rgb=None, intensity=None)
+    camera = read_camera(scene / "camera.json")
+    truth = read_pose(scene / "gt.json")
+    reg_module = importlib.import_module("roadreg.pipeline.register")
+    monkeypatch.setattr(reg_module, "initial_guess", lambda *a, **k: InitialGuess(True, None, truth, inliers=80))
+    far = "views: the refined pose is 6.6 deg / 1.53 m from the start (allowed 5.0 deg / 2.0 m)"
+    outcomes = {"far": Refinement(False, far, None, left_start=True),
+                "few": Refinement(False, "pooled views: only 20 PnP inliers of 300 matches (need 100)", None)}
+    renderer = Renderer(cloud, device="cpu")
+    photo = np.full((camera.height, camera.width), 0.5, np.float32)
+    for kind, shaded_method, claims in (("far", "views", False), ("few", "views", True), ("far", "photometric", True)):
+        monkeypatch.setattr(reg_module, "refine", lambda *a, kind=kind: outcomes[kind])
+        out = register(renderer, camera, photo, truth.centre_world, RegisterOptions(shaded_method=shaded_method))
+        assert out.success == claims, (kind, shaded_method, out.reason)
+        if claims:
+            assert out.stage == "initial" and np.allclose(out.pose.T_cam_from_world, truth.T_cam_from_world)
+            assert outcomes[kind].reason in out.note
+        else:
+            assert out.pose is None and out.reason == f"the pooled views contradict the initial pose: {far}"
+            assert out.initial is not None and out.refinement is outcomes["far"]
+
+
 def test_the_refined_pose_is_kept_on_the_checks_own_score(scene, monkeypatch):
     """For a camera without distortion registration reuses the photometric refinement's similarity of its pose
     instead of rendering it again: that score must be exactly what the check computes."""

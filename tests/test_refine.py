@@ -126,7 +126,7 @@ def test_a_refinement_that_moves_further_than_allowed_fails(self_scene):
     s, renderer, photo = self_scene
     start = s.pose.perturbed(np.r_[0.0, 0.0, 0.0, np.radians(1.0) * np.array([0.6, 0.0, 0.8])])
     out = refine(renderer, s.camera, photo, start, RefineOptions(max_move_deg=0.5))
-    assert not out.success and out.pose is None
+    assert not out.success and out.pose is None and out.left_start
     assert "photometric: the refined pose is 1.0 deg / 0.00 m from the start (allowed 0.5 deg" in out.reason
 
 
@@ -255,7 +255,7 @@ def test_refine_fails_with_a_reason_when_nothing_lines_up(self_scene, method, wo
     s, renderer, _ = self_scene
     blank = np.full((s.camera.height, s.camera.width), 0.5, np.float32)
     out = refine(renderer, s.camera, blank, s.pose, RefineOptions(method=method))
-    assert not out.success and out.pose is None and word in out.reason
+    assert not out.success and out.pose is None and word in out.reason and not out.left_start
 
 
 def test_refine_options_are_checked():

@@ -122,6 +122,13 @@ def register(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, positio
         if not refinement.success and stage == "given":  # nothing was verified: no pose to claim
             return Registration(False, f"refinement from the given pose failed: {refinement.reason}", None,
                                 refinement=refinement, timings_s=timings)
+        if not refinement.success and refine_opts.method == "views" and refinement.left_start:
+            # the pooled views' PnP on hundreds of matches found a pose far from the initial one: evidence against
+            # it, unlike a local method that runs away. On hku-mlcc (H100) such a run had reported an initial
+            # pose 6.6 deg / 1.45 m off; from starts that far off, the pooled views without the bound ended 0.24-0.27
+            # deg from the truth (benchmarks/RESULTS.md, stop 29)
+            return Registration(False, f"the pooled views contradict the initial pose: {refinement.reason}", None,
+                                initial=guess, refinement=refinement, timings_s=timings)
         if not refinement.success:
             note = f"refinement failed ({refinement.reason}); the verified initial pose is reported"
         elif refine_opts.method == "views":

@@ -25,3 +25,5 @@ class Refinement:
     # local NCC of the view rendered at the pose with the undistorted working photo (photometric only); for a
     # camera without distortion it is registration's check of that pose (same view, same render options)
     similarity: float | None = None
+    # on failure: the method's pose ended beyond RefineOptions.max_move_deg / max_move_m from the start
+    left_start: bool = False

@@ -35,7 +35,7 @@ def refine(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, initial: 
         return result
     d_rot, d_pos = moved(result.pose.T_cam_from_world, initial.T_cam_from_world)
     if d_rot > opts.max_move_deg or d_pos > opts.max_move_m:
-        return replace(result, success=False, pose=None,
+        return replace(result, success=False, pose=None, left_start=True,
                        reason=f"{opts.method}: the refined pose is {d_rot:.1f} deg / {d_pos:.2f} m from the start "
                               f"(allowed {opts.max_move_deg} deg / {opts.max_move_m} m)")
     return result
