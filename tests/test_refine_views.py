@@ -1,5 +1,7 @@
 """Refinement by pooled views: the jittered poses, the reprojection Jacobian, convergence on a geometry-only
 cloud, and failure with a reason."""
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -55,6 +57,39 @@ def test_pooled_views_bring_a_geometry_only_pose_back(shaded_scene):
     assert set(out.timings_s) == {"refine"}
 
 
+def test_pooled_views_that_move_far_start_another_round_from_their_pose(shaded_scene, monkeypatch):
+    """A round that moves the pose more than views_settle_deg is followed by one from its pose, and the pose of
+    the round that settles stands, measured against that round's start by the move bound. With no round left,
+    a pose that still moves is a failure that left the start."""
+    import importlib
+
+    s, renderer, photo, start = shaded_scene
+    views = importlib.import_module("roadreg.refine.views")
+    centres = []
+    real_round = views._pooled_round
+
+    def recording_round(renderer, cam, matcher, photo_features, centre, threshold_px, opts):
+        centres.append(centre)
+        return real_round(renderer, cam, matcher, photo_features, centre, threshold_px, opts)
+
+    monkeypatch.setattr(views, "_pooled_round", recording_round)
+    base = RefineOptions(method="views", views=4, views_features=False)
+    one = refine(renderer, s.camera, photo, start, base)
+    assert one.success and one.rounds == 1 and one.started_from is None and centres == [start]
+    # the start is 1 deg off: with 0.5 deg to settle, the first round (it moved 0.97 deg) needs a second (0.02 deg)
+    centres.clear()
+    opts = dataclasses.replace(base, views_settle_deg=0.5, max_move_deg=0.6)
+    two = refine(renderer, s.camera, photo, start, opts)
+    assert two.success, two.reason
+    assert two.rounds == 2 and len(centres) == 2 and centres[0] is start
+    assert np.array_equal(centres[1].T_cam_from_world, one.pose.T_cam_from_world)
+    assert two.started_from is centres[1] and two.pose.rotation_error_deg(start) > 0.6  # beyond the bound from start
+    assert two.pose.rotation_error_deg(s.pose) < 0.2 and two.pose.centre_error_m(s.pose) < 0.06
+    stuck = refine(renderer, s.camera, photo, start, dataclasses.replace(opts, views_rounds=1))
+    assert not stuck.success and stuck.pose is None and stuck.left_start and stuck.rounds == 1
+    assert stuck.reason.startswith("pooled views: the pose does not settle: the round moved it 1.0 deg")
+
+
 def test_pooled_views_end_with_the_feature_metric_alignment(shaded_scene):
     s, renderer, photo, start = shaded_scene
     out = refine(renderer, s.camera, photo, start, RefineOptions(method="views", views=4))
@@ -91,6 +126,10 @@ def test_views_options_are_checked():
         RefineOptions(views_min_inliers=3)
     with pytest.raises(InputError, match="views_pnp_runs >= 1, got 8.0, 100, 0"):
         RefineOptions(views_pnp_runs=0)
+    with pytest.raises(InputError, match="views_rounds >= 1, got 2.0, 0.0, 3"):
+        RefineOptions(views_settle_m=0.0)
+    with pytest.raises(InputError, match="views_rounds >= 1, got 2.0, 0.75, 0"):
+        RefineOptions(views_rounds=0)
 
 
 def test_registration_keeps_the_pooled_views_pose_on_its_own_evidence(shaded_scene, monkeypatch):

@@ -66,7 +66,7 @@ class Registration:
         if self.refinement is not None:
             r = self.refinement
             q.update(refine_success=r.success, refine_reason=r.reason, residual_rms_px=_finite(r.rms_px),
-                     inlier_fraction=round(r.inlier_fraction, 4), edge_samples=r.samples,
+                     inlier_fraction=round(r.inlier_fraction, 4), edge_samples=r.samples, refine_rounds=r.rounds,
                      sigma_rot_deg=_finite(r.sigma_rot_deg), sigma_trans_m=_finite(r.sigma_trans_m))
         return q
 
@@ -123,10 +123,10 @@ def register(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, positio
             return Registration(False, f"refinement from the given pose failed: {refinement.reason}", None,
                                 refinement=refinement, timings_s=timings)
         if not refinement.success and refine_opts.method == "views" and refinement.left_start:
-            # the pooled views' PnP on hundreds of matches found a pose far from the initial one: evidence against
-            # it, unlike a local method that runs away. On hku-mlcc (H100) such a run had reported an initial
-            # pose 6.6 deg / 1.45 m off; from starts that far off, the pooled views without the bound ended 0.24-0.27
-            # deg from the truth (benchmarks/RESULTS.md, stop 29)
+            # the pooled views' PnP on hundreds of matches moved the initial pose far, and their rounds from there
+            # did not settle: evidence against it, unlike a local method that runs away. On hku-mlcc (H100) a
+            # first round that moved 6.6 deg had left its initial pose reported, 6.6 deg / 1.45 m off; from starts
+            # that far off, later rounds settle 0.05-0.36 deg from the truth (benchmarks/RESULTS.md, stops 29-30)
             return Registration(False, f"the pooled views contradict the initial pose: {refinement.reason}", None,
                                 initial=guess, refinement=refinement, timings_s=timings)
         if not refinement.success:

@@ -118,6 +118,14 @@ class RefineOptions:
     # run's inliers are averaged (roadreg.initial.pnp.solve_pnp). hku-mlcc whole registration, 24 runs: median
     # 0.318 -> 0.239 deg, 0.130 -> 0.114 m against one run (benchmarks/RESULTS.md, stop 20)
     views_pnp_runs: int = 12
+    # pooled views whose PnP moves the pose further than views_settle_deg or views_settle_m render their views
+    # again around its pose, up to views_rounds rounds in all, until a round moves it less: the pose of the round
+    # that settles stands, however far from the start. On hku-mlcc from the truth 6.5-15 deg / 1.4-2 m off, 16 of
+    # 24 first rounds ended 0.05-0.61 deg off and one 4.5 deg; rounds from their ends moved them 0.05-0.67 deg and
+    # the stray one 4.2 deg (benchmarks/RESULTS.md, stop 30). A first round within the bounds is the only one
+    views_settle_deg: float = 2.0
+    views_settle_m: float = 0.75
+    views_rounds: int = 3
     # the pooled views end with the feature-metric alignment from their pose (when it fails, the PnP's pose
     # stands). On hku-mlcc from 1 deg / 0.2 m, 8 cases x 3 jitter seeds: mean 0.465 -> 0.314 deg, median 0.444 ->
     # 0.280 deg, centres 0.165 -> 0.131 m (benchmarks/RESULTS.md, stop 19)
@@ -185,6 +193,9 @@ class RefineOptions:
         if not self.views_ransac_px > 0 or self.views_min_inliers < 6 or self.views_pnp_runs < 1:
             raise InputError(f"need views_ransac_px > 0, views_min_inliers >= 6 (PnP needs them) and views_pnp_runs "
                              f">= 1, got {self.views_ransac_px}, {self.views_min_inliers}, {self.views_pnp_runs}")
+        if not (self.views_settle_deg > 0 and self.views_settle_m > 0 and self.views_rounds >= 1):
+            raise InputError(f"need views_settle_deg > 0, views_settle_m > 0 and views_rounds >= 1, got "
+                             f"{self.views_settle_deg}, {self.views_settle_m}, {self.views_rounds}")
         features_checks = {
             "features_stride_px >= 1": self.features_stride_px >= 1,
             "features_change_quantile in [0, 1)": 0 <= self.features_change_quantile < 1,

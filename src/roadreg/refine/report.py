@@ -25,5 +25,9 @@ class Refinement:
     # local NCC of the view rendered at the pose with the undistorted working photo (photometric only); for a
     # camera without distortion it is registration's check of that pose (same view, same render options)
     similarity: float | None = None
-    # on failure: the method's pose ended beyond RefineOptions.max_move_deg / max_move_m from the start
+    # on failure: the method's pose ended beyond RefineOptions.max_move_deg / max_move_m from the start, or the
+    # pooled views' rounds moved it on to the last (RefineOptions.views_rounds)
     left_start: bool = False
+    rounds: int = 1  # the method's rounds (the pooled views start another from a pose that moved far)
+    # the pose (T_cam_from_world) the last round started from when not the initial one: the move bound's origin
+    started_from: Pose | None = None

@@ -25,7 +25,7 @@ def refine(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, initial: 
     options.method: "photometric" (roadreg.refine.photometric), "edges" (line features, roadreg.refine.edges),
     "views" (pooled views, roadreg.refine.views) or "features" (feature-metric, roadreg.refine.features), with the
     BLAS library on options.blas_threads threads meanwhile. A pose further than options.max_move_deg / max_move_m
-    from `initial` is a failure: it left the start's basin."""
+    from `initial` (from the start of the pooled views' last round) is a failure: it left the start's basin."""
     opts = options or RefineOptions()
     methods = {"photometric": refine_photometric, "views": refine_views, "edges": refine_edges,
                "features": refine_features}
@@ -33,7 +33,8 @@ def refine(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, initial: 
         result = methods[opts.method](renderer, camera, photo_gray, initial, opts)
     if not result.success:
         return result
-    d_rot, d_pos = moved(result.pose.T_cam_from_world, initial.T_cam_from_world)
+    origin = result.started_from or initial  # the pooled views' later rounds start from the pose of the one before
+    d_rot, d_pos = moved(result.pose.T_cam_from_world, origin.T_cam_from_world)
     if d_rot > opts.max_move_deg or d_pos > opts.max_move_m:
         return replace(result, success=False, pose=None, left_start=True,
                        reason=f"{opts.method}: the refined pose is {d_rot:.1f} deg / {d_pos:.2f} m from the start "

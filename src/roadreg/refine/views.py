@@ -25,8 +25,9 @@ import numpy as np
 
 from roadreg.camera import Camera
 from roadreg.errors import ModelError
-from roadreg.initial.pnp import solve_pnp, view_correspondences
+from roadreg.initial.pnp import PnPResult, solve_pnp, view_correspondences
 from roadreg.match import make_matcher
+from roadreg.match.base import Features
 from roadreg.pose import Pose
 from roadreg.refine.features import refine_features
 from roadreg.refine.geometry import moved, sigmas
@@ -59,41 +60,63 @@ def reprojection_jacobian(T_cam_from_world: np.ndarray, xyz_world: np.ndarray, c
     return np.stack(rows, 1).reshape(-1, 6)
 
 
-def refine_views(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, initial: Pose,
-                 options: RefineOptions | None = None) -> Refinement:
-    """Refine `initial` (T_cam_from_world) by one robust PnP on the matches of options.views views rendered
-    at and around it, against the photo (H, W) float gray in [0, 1] seen by `camera` (distortion included)."""
-    opts = options or RefineOptions()
-    t0 = time.perf_counter()
-    photo, cam = camera.fit_image(np.asarray(photo_gray, np.float32), opts.work_side)
-    matcher = make_matcher(opts.views_matcher)
-    photo_features = matcher.features(photo)
-    poses = jittered_poses(initial, opts.views, opts.views_jitter_m, opts.views_jitter_deg, opts.seed)
+def _pooled_round(renderer: Renderer, cam: Camera, matcher, photo_features: Features, centre: Pose,
+                  threshold_px: float, opts: RefineOptions) -> tuple[PnPResult, np.ndarray, np.ndarray]:
+    """One round: opts.views views at and around `centre` (T_cam_from_world), their matches with the photo pooled,
+    one robust PnP. Returns the PnP, the photo pixels (M, 2) and the world points (M, 3) of the pooled matches."""
+    poses = jittered_poses(centre, opts.views, opts.views_jitter_m, opts.views_jitter_deg, opts.seed)
     with ThreadPoolExecutor(max_workers=min(len(poses), os.cpu_count() or 1, 8)) as pool:
         # rendering, the matcher's network and OpenCV release the GIL
         found = list(pool.map(lambda p: view_correspondences(renderer, cam, p, opts.render, matcher, photo_features),
                               poses))
     uv = np.concatenate([f[0] for f in found])
     xyz = np.concatenate([f[1] for f in found])
+    return solve_pnp(uv, xyz, cam, renderer.cloud.origin, threshold_px, opts.views_pnp_runs), uv, xyz
+
+
+def refine_views(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, initial: Pose,
+                 options: RefineOptions | None = None) -> Refinement:
+    """Refine `initial` (T_cam_from_world) by one robust PnP on the matches of options.views views rendered
+    at and around it, against the photo (H, W) float gray in [0, 1] seen by `camera` (distortion included); a
+    PnP that moves the pose further than options.views_settle_deg / views_settle_m starts another round from its
+    pose, up to options.views_rounds in all."""
+    opts = options or RefineOptions()
+    t0 = time.perf_counter()
+    photo, cam = camera.fit_image(np.asarray(photo_gray, np.float32), opts.work_side)
+    matcher = make_matcher(opts.views_matcher)
+    photo_features = matcher.features(photo)
     threshold = opts.views_ransac_px * max(cam.size) / 1280.0
-    pnp = solve_pnp(uv, xyz, cam, renderer.cloud.origin, threshold, opts.views_pnp_runs)
-    timings = {"refine": time.perf_counter() - t0}
-    if not pnp.success:
-        return Refinement(False, f"pooled views: {pnp.reason}", None, timings_s=timings)
-    if pnp.inliers < opts.views_min_inliers:
-        return Refinement(False, f"pooled views: only {pnp.inliers} PnP inliers of {uv.shape[0]} matches "
-                          f"(need {opts.views_min_inliers})", None, samples=pnp.inliers, timings_s=timings)
-    d_rot, d_pos = moved(pnp.pose.T_cam_from_world, initial.T_cam_from_world)
+    centre = initial
+    for rounds in range(1, opts.views_rounds + 1):
+        pnp, uv, xyz = _pooled_round(renderer, cam, matcher, photo_features, centre, threshold, opts)
+        which = "pooled views" if rounds == 1 else f"pooled views, round {rounds}"
+        timings = {"refine": time.perf_counter() - t0}
+        if not pnp.success:
+            return Refinement(False, f"{which}: {pnp.reason}", None, rounds=rounds, timings_s=timings)
+        if pnp.inliers < opts.views_min_inliers:
+            return Refinement(False, f"{which}: only {pnp.inliers} PnP inliers of {uv.shape[0]} matches "
+                              f"(need {opts.views_min_inliers})", None, samples=pnp.inliers, rounds=rounds,
+                              timings_s=timings)
+        d_rot, d_pos = moved(pnp.pose.T_cam_from_world, centre.T_cam_from_world)
+        log.info("%s: %d views, %d of %d matches inliers, RMS %.2f px, moved %.3f deg %.3f m, %.1f s", which,
+                 opts.views, pnp.inliers, uv.shape[0], pnp.rmse_px, d_rot, d_pos, timings["refine"])
+        if d_rot <= opts.views_settle_deg and d_pos <= opts.views_settle_m:
+            break
+        if rounds == opts.views_rounds:
+            # a pose that each round moves on is no answer, and the first round's move speaks against the start
+            return Refinement(False, f"{which}: the pose does not settle: the round moved it {d_rot:.1f} deg / "
+                              f"{d_pos:.2f} m (settled: within {opts.views_settle_deg} deg / {opts.views_settle_m} m)",
+                              None, samples=pnp.inliers, rounds=rounds, left_start=True, timings_s=timings)
+        centre = pnp.pose
     T = pnp.pose.T_cam_from_world
     proj, _ = cam.project(xyz @ T[:3, :3].T + T[:3, 3])
     inl = np.linalg.norm(proj - uv, axis=1) < threshold
     # the Jacobian's rows are (u, v) per pair
     sigma_r, sigma_t = sigmas(reprojection_jacobian(T, xyz[inl], cam), (proj - uv)[inl].ravel(),
                               np.repeat(uv[inl], 2, axis=0), max(cam.size))
-    log.info("pooled views: %d views, %d of %d matches inliers, RMS %.2f px, moved %.3f deg %.3f m, %.1f s",
-             len(poses), pnp.inliers, uv.shape[0], pnp.rmse_px, d_rot, d_pos, timings["refine"])
+    started_from = None if rounds == 1 else centre
     pooled = Refinement(True, None, pnp.pose, pnp.rmse_px, pnp.inliers / max(uv.shape[0], 1), pnp.inliers,
-                        sigma_r, sigma_t, cam.width / camera.width, timings)
+                        sigma_r, sigma_t, cam.width / camera.width, timings, rounds=rounds, started_from=started_from)
     if not opts.views_features:
         return pooled
     try:
@@ -108,5 +131,6 @@ def refine_views(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, ini
     # the errors were 6-59 times its rotation sigma and 30-300 times its centre sigma, against 1.6-9.4 times the
     # pooled PnP's (benchmarks/RESULTS.md, stops 18 and 19), so the larger of the two is reported
     return replace(aligned, sigma_rot_deg=max(aligned.sigma_rot_deg, pooled.sigma_rot_deg),
-                   sigma_trans_m=max(aligned.sigma_trans_m, pooled.sigma_trans_m),
+                   sigma_trans_m=max(aligned.sigma_trans_m, pooled.sigma_trans_m), rounds=rounds,
+                   started_from=started_from,
                    timings_s={"refine": time.perf_counter() - t0, "features": aligned.timings_s["refine"]})
