@@ -214,8 +214,8 @@ def test_demo_registers_a_synthetic_scene_end_to_end(tmp_path, monkeypatch):
 
 def test_geometry_only_clouds_are_refined_by_pooled_views(scene, monkeypatch):
     """Without colour or intensity the views are shaded from geometry: registration refines with
-    shaded_method (pooled views by default, whatever refine.method says), or with None reports the initial
-    pose unrefined."""
+    shaded_method (pooled views by default, whatever refine.method says), and claims no pose when they fail;
+    with None it reports the initial pose unrefined."""
     import dataclasses
     import importlib
 
@@ -237,11 +237,11 @@ def test_geometry_only_clouds_are_refined_by_pooled_views(scene, monkeypatch):
     photo = to_gray_float(read_image(scene / "image.png"))
     fast = RefineOptions(views=2, work_side=640)
     out = register(renderer, camera, photo, truth.centre_world, RegisterOptions(refine=fast))
-    assert out.success and out.refinement is not None and methods == ["views"]
-    # the synthetic photo's painted ground and the shaded views share few keypoints (20 PnP inliers): the
-    # refinement fails with its reason and the verified initial pose stays
-    assert out.stage == "initial" and "pooled views: only" in out.note
-    assert np.allclose(out.pose.T_cam_from_world, start.T_cam_from_world)
+    assert out.refinement is not None and methods == ["views"]
+    # the synthetic photo's painted ground and the shaded views share few keypoints (24 PnP inliers): the pooled
+    # views cannot confirm the initial pose, so none is claimed
+    assert not out.success and out.pose is None and out.initial is not None
+    assert out.reason.startswith("the pooled views cannot confirm the initial pose: pooled views: only")
     kept = register(renderer, camera, photo, truth.centre_world, RegisterOptions(refine=fast, shaded_method=None))
     assert kept.success and kept.stage == "initial" and kept.refinement is None and "skipped" in kept.note
     assert np.allclose(kept.pose.T_cam_from_world, start.T_cam_from_world) and methods == ["views"]
@@ -252,10 +252,10 @@ def test_geometry_only_clouds_are_refined_by_pooled_views(scene, monkeypatch):
         RegisterOptions(shaded_method="sam")
 
 
-def test_pooled_views_that_contradict_the_initial_pose_refuse_it(scene, monkeypatch):
-    """Pooled views whose pose ends beyond the move bound speak against the initial pose: the registration
-    fails with their reason, no pose claimed. Other failures of theirs (too few matches) leave the verified
-    initial pose reported, and so does a local method that runs away."""
+def test_pooled_views_that_fail_refuse_the_initial_pose(scene, monkeypatch):
+    """Pooled views that never settle speak against the initial pose, and too few matches leave it unconfirmed:
+    either way the registration fails with their reason, no pose claimed. A local method that runs away leaves
+    the verified initial pose reported."""
     import dataclasses
     import importlib
 
@@ -268,21 +268,25 @@ def test_pooled_views_that_contradict_the_initial_pose_refuse_it(scene, monkeypa
     truth = read_pose(scene / "gt.json")
     reg_module = importlib.import_module("roadreg.pipeline.register")
     monkeypatch.setattr(reg_module, "initial_guess", lambda *a, **k: InitialGuess(True, None, truth, inliers=80))
-    far = "views: the refined pose is 6.6 deg / 1.53 m from the start (allowed 5.0 deg / 2.0 m)"
-    outcomes = {"far": Refinement(False, far, None, left_start=True),
-                "few": Refinement(False, "pooled views: only 20 PnP inliers of 300 matches (need 100)", None)}
+    far = "pooled views, round 3: the pose does not settle: the round moved it 4.2 deg / 0.90 m"
+    few = "pooled views: only 20 PnP inliers of 300 matches (need 100)"
+    away = "photometric: the refined pose is 6.6 deg / 1.53 m from the start (allowed 5.0 deg / 2.0 m)"
+    outcomes = {"far": Refinement(False, far, None, left_start=True, rounds=3),
+                "few": Refinement(False, few, None), "away": Refinement(False, away, None, left_start=True)}
     renderer = Renderer(cloud, device="cpu")
     photo = np.full((camera.height, camera.width), 0.5, np.float32)
-    for kind, shaded_method, claims in (("far", "views", False), ("few", "views", True), ("far", "photometric", True)):
+    for kind, shaded_method, reason in (("far", "views", f"the pooled views contradict the initial pose: {far}"),
+                                        ("few", "views", f"the pooled views cannot confirm the initial pose: {few}"),
+                                        ("away", "photometric", None)):
         monkeypatch.setattr(reg_module, "refine", lambda *a, kind=kind: outcomes[kind])
         out = register(renderer, camera, photo, truth.centre_world, RegisterOptions(shaded_method=shaded_method))
-        assert out.success == claims, (kind, shaded_method, out.reason)
-        if claims:
+        assert out.success == (reason is None), (kind, out.reason)
+        if reason is None:
             assert out.stage == "initial" and np.allclose(out.pose.T_cam_from_world, truth.T_cam_from_world)
-            assert outcomes[kind].reason in out.note
+            assert away in out.note
         else:
-            assert out.pose is None and out.reason == f"the pooled views contradict the initial pose: {far}"
-            assert out.initial is not None and out.refinement is outcomes["far"]
+            assert out.pose is None and out.reason == reason
+            assert out.initial is not None and out.refinement is outcomes[kind]
 
 
 def test_the_refined_pose_is_kept_on_the_checks_own_score(scene, monkeypatch):

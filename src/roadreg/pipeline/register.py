@@ -4,7 +4,8 @@ The refined pose replaces the initial one only when the view rendered at it rese
 photo at least as well (local NCC): refinement can lock onto wrong edges, and the
 similarity is the one check that needs no ground truth. Pooled views (the refinement of
 clouds without colour or intensity) are the exception: they verify their pose by their
-own PnP, since shaded views score as low at the truth as off it.
+own PnP, since shaded views score as low at the truth as off it, and when they fail no pose
+is claimed.
 """
 from __future__ import annotations
 
@@ -122,12 +123,14 @@ def register(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, positio
         if not refinement.success and stage == "given":  # nothing was verified: no pose to claim
             return Registration(False, f"refinement from the given pose failed: {refinement.reason}", None,
                                 refinement=refinement, timings_s=timings)
-        if not refinement.success and refine_opts.method == "views" and refinement.left_start:
-            # the pooled views' PnP on hundreds of matches moved the initial pose far, and their rounds from there
-            # did not settle: evidence against it, unlike a local method that runs away. On hku-mlcc (H100) a
-            # first round that moved 6.6 deg had left its initial pose reported, 6.6 deg / 1.45 m off; from starts
-            # that far off, later rounds settle 0.05-0.36 deg from the truth (benchmarks/RESULTS.md, stops 29-30)
-            return Registration(False, f"the pooled views contradict the initial pose: {refinement.reason}", None,
+        if not refinement.success and refine_opts.method == "views":
+            # the pooled views' PnP on hundreds of matches checks the initial pose as no local method does. Rounds
+            # that move it far and never settle speak against it; too few matches leave it unconfirmed. On hku-mlcc
+            # (H100) a first round that moved 6.6 deg had left its initial pose reported, 6.6 deg / 1.45 m off; from
+            # the truth 6.5-15 deg off, 18 of 24 runs settled 0.12-0.59 deg from it and 6 found too few matches,
+            # which no dense-map run from an initial guess did, on three machines (benchmarks/RESULTS.md, stop 30)
+            verdict = "contradict" if refinement.left_start else "cannot confirm"
+            return Registration(False, f"the pooled views {verdict} the initial pose: {refinement.reason}", None,
                                 initial=guess, refinement=refinement, timings_s=timings)
         if not refinement.success:
             note = f"refinement failed ({refinement.reason}); the verified initial pose is reported"
