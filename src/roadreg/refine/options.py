@@ -120,8 +120,8 @@ class RefineOptions:
     views_pnp_runs: int = 12
     # pooled views whose PnP moves the pose further than views_settle_deg or views_settle_m render their views
     # again around its pose, up to views_rounds rounds in all, until a round moves it less: the pose of the round
-    # that settles stands, however far from the start. On hku-mlcc from the truth 6.5-15 deg / 1.4-2 m off, 16 of
-    # 24 first rounds ended 0.05-0.61 deg off and one 4.5 deg; rounds from their ends moved them 0.05-0.67 deg and
+    # that settles stands, however far from the start. On hku-mlcc from the truth 6.5-15 deg / 1.4-2 m off, 17 of
+    # 24 first rounds ended 0.05-0.61 deg off and one 4.5 deg; rounds from their ends moved them 0.04-0.67 deg and
     # the stray one 4.2 deg (benchmarks/RESULTS.md, stop 30). A first round within the bounds is the only one
     views_settle_deg: float = 2.0
     views_settle_m: float = 0.75

@@ -9,9 +9,12 @@ down: on hku-mlcc from 1 deg / 0.2 m off, one view's PnP ends 1.34 deg off on av
 pooled views at 1280 px 0.39 deg; whole registration's median went from 1.13 to 0.41 deg
 (benchmarks/RESULTS.md, stop 11). The pooled matches leave a flat valley of poses that explain
 them about equally well, so the robust PnP runs several times (options.views_pnp_runs) and the
-consenting runs' poses are averaged (stop 20). What the pooled keypoints leave is a bias of each case
-(stop 17), so by default (options.views_features) the PnP's pose is then aligned by the view's
-dense descriptors, which do not depend on where keypoints sit (roadreg.refine.features).
+consenting runs' poses are averaged (stop 20). From a start several degrees off the views still
+find the truth, though not always in one round: a PnP that moves the pose far starts another
+round around its pose until one moves it little (options.views_rounds, stop 30). What the
+pooled keypoints leave is a bias of each case (stop 17), so by default (options.views_features)
+the PnP's pose is then aligned by the view's dense descriptors, which do not depend on where
+keypoints sit (roadreg.refine.features).
 """
 from __future__ import annotations
 
@@ -65,8 +68,9 @@ def _pooled_round(renderer: Renderer, cam: Camera, matcher, photo_features: Feat
     """One round: opts.views views at and around `centre` (T_cam_from_world), their matches with the photo pooled,
     one robust PnP. Returns the PnP, the photo pixels (M, 2) and the world points (M, 3) of the pooled matches."""
     poses = jittered_poses(centre, opts.views, opts.views_jitter_m, opts.views_jitter_deg, opts.seed)
-    with ThreadPoolExecutor(max_workers=min(len(poses), os.cpu_count() or 1, 8)) as pool:
-        # rendering, the matcher's network and OpenCV release the GIL
+    with ThreadPoolExecutor(max_workers=min(len(poses), os.cpu_count() or 1)) as pool:
+        # rendering, the matcher's network and OpenCV release the GIL; every view at once on the GPU machine's 16
+        # cores (12 instead of 8: part of a 1.06x registration there, benchmarks/RESULTS.md, stop 30)
         found = list(pool.map(lambda p: view_correspondences(renderer, cam, p, opts.render, matcher, photo_features),
                               poses))
     uv = np.concatenate([f[0] for f in found])
