@@ -5,6 +5,7 @@
     python benchmarks/bench_accuracy.py real --sources hku-mlcc --positions 0,1,2 [--pitches 0,12]
     python benchmarks/bench_accuracy.py real --sources hku-mlcc --positions 0,1,2 --no-views-features
     python benchmarks/bench_accuracy.py real --sources hku-mlcc --positions 0,1,2 --views-pnp-runs 1
+    python benchmarks/bench_accuracy.py real --sources hku-mlcc --positions 0,1,2 --views-settle 0.5,0.2
     python benchmarks/bench_accuracy.py synth --positions 3 --refine-method edges  # line features instead
 
 Synthetic: per run the rotation and centre errors, the stage whose pose was kept, and
@@ -138,12 +139,16 @@ def main() -> None:
                     help="pooled views without their feature-metric alignment (the stop 18 refinement)")
     ap.add_argument("--views-pnp-runs", type=int, default=RefineOptions.views_pnp_runs,
                     help="robust PnP runs averaged on the pooled views' matches (1: stop 19's single run)")
+    ap.add_argument("--views-settle", default=f"{RefineOptions.views_settle_deg},{RefineOptions.views_settle_m}",
+                    help="DEG,M: a pooled round that moves the pose further starts another (stop 30)")
     ap.add_argument("--reference", type=Path, default=REFERENCE, help="the reference renderer (machine yardstick)")
     args = ap.parse_args()
+    settle_deg, settle_m = (float(v) for v in args.views_settle.split(","))
     kw = {"pitches_deg": tuple(float(p) for p in args.pitches.split(","))} if args.pitches else {}
     opts = RegisterOptions(initial=InitialGuessOptions(matcher=args.matcher, **kw),
                            refine=RefineOptions(method=args.refine_method, views_features=not args.no_views_features,
-                                                 views_pnp_runs=args.views_pnp_runs))
+                                                 views_pnp_runs=args.views_pnp_runs, views_settle_deg=settle_deg,
+                                                 views_settle_m=settle_m))
     yardstick = Yardstick(resolve_device(args.device), args.reference)
     groups = synth(args, opts) if args.what == "synth" else real(args, opts)
     yardstick.read_again()
