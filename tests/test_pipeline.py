@@ -55,6 +55,7 @@ def test_register_writes_the_contract_outputs_and_a_good_pose(scene, registered)
     assert result["version"].startswith("roadreg ")
     q = result["quality"]
     assert q["stage"] == "refine" and q["initial_inliers"] >= 25 and q["residual_rms_px"] < 2.0
+    assert q["refine_rounds"] == 1  # the photometric refinement has one
     e = pose_errors(read_pose(out / "result.json"), read_pose(scene / "gt.json"))
     assert e["rotation_deg"] < 0.6 and e["centre_m"] < 0.2  # measured 0.38 deg, 0.11 m (initial guess ~0.7 deg)
     for name in ("overlay.png", "compare.png"):
