@@ -40,10 +40,10 @@ class InitialGuessOptions:
     finer_yaws: bool = True
     score_search: bool = True  # if that fails too: score many low-resolution renders instead
     up: str = "z"  # z (world +z) or detect (ground plane fit around the rough position)
-    # views rendered, matched and solved at once, and candidates re-rendered at once (None: the CPU's cores, 16 at
-    # most, one per view of 8 yaws x 2 pitches); the answer is the same for any count, since every view's work is
-    # deterministic. On the GPU machine's 16 cores 16 instead of 8 and the pooled views' 12 at once took hku-mlcc's
-    # median run from 3.67 to 3.42 s (benchmarks/RESULTS.md, stop 30)
+    # views rendered, matched and solved at once, and candidates re-rendered at once (None: the CPU's cores, 8 at
+    # most); the answer is the same for any count, since every view's work is deterministic. With 16 on the GPU
+    # machine's 16 cores the synthetic scenes' initial guess took 0.1-0.3 s longer: views that start before an
+    # early one settles it still run to their end (benchmarks/RESULTS.md, stop 30)
     threads: int | None = None
     # of the ground-plane RANSAC; OpenCV's USAC seeds every PnP from its own parameters (randomGeneratorState 0),
     # so a view gives the same pose in any thread

@@ -244,7 +244,7 @@ def initial_guess(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, po
     t0 = time.perf_counter()
     position = np.asarray(position_world, np.float64)
     up = np.array([0.0, 0.0, 1.0]) if opts.up == "z" else detect_up(renderer.cloud, position, seed=opts.seed)
-    threads = opts.threads or min(16, os.cpu_count() or 1)
+    threads = opts.threads or min(8, os.cpu_count() or 1)
     with ThreadPoolExecutor(max_workers=threads, thread_name_prefix="roadreg-view") as pool:
         ctx = _Context(renderer, camera, photo_gray, opts, pool)
         yaws = np.arange(opts.yaws) * 360.0 / opts.yaws

@@ -70,7 +70,7 @@ def _pooled_round(renderer: Renderer, cam: Camera, matcher, photo_features: Feat
     poses = jittered_poses(centre, opts.views, opts.views_jitter_m, opts.views_jitter_deg, opts.seed)
     with ThreadPoolExecutor(max_workers=min(len(poses), os.cpu_count() or 1)) as pool:
         # rendering, the matcher's network and OpenCV release the GIL; every view at once on the GPU machine's 16
-        # cores (12 instead of 8: part of a 1.06x registration there, benchmarks/RESULTS.md, stop 30)
+        # cores (12 instead of 8: hku-mlcc's refinement 1.87 -> 1.75 s there, benchmarks/RESULTS.md, stop 30)
         found = list(pool.map(lambda p: view_correspondences(renderer, cam, p, opts.render, matcher, photo_features),
                               poses))
     uv = np.concatenate([f[0] for f in found])
