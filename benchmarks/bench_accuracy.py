@@ -44,7 +44,8 @@ def run_one(renderer, camera, photo, position, truth: Pose, opts: RegisterOption
     t0 = time.perf_counter()
     reg = register(renderer, camera, photo, position, opts)
     row = {"success": reg.success, "reason": reg.reason, "stage": reg.stage, "time_s": time.perf_counter() - t0,
-           "initial_s": reg.timings_s.get("initial_guess"), "refine_s": reg.timings_s.get("refine")}
+           "initial_s": reg.timings_s.get("initial_guess"), "refine_s": reg.timings_s.get("refine"),
+           "refine_rounds": reg.refinement.rounds if reg.refinement is not None else 0}
     if reg.pose is not None:
         e = pose_errors(reg.pose, truth)
         row.update(rot_deg=e["rotation_deg"], centre_m=e["centre_m"])
