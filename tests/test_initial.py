@@ -1,4 +1,6 @@
 """Initial guess: PnP and up-axis detection on exact synthetic data, then whole guesses on synthetic scenes."""
+import threading
+
 import numpy as np
 import pytest
 
@@ -142,6 +144,32 @@ def test_an_error_in_one_view_stops_the_sweep_without_waiting_for_the_rest(monke
     # the failing view, the other worker's and at most one that worker started after finishing its first
     # before the failure; the failure cancels every later view at once, not when its turn in the order comes
     assert len(calls) <= 3
+
+
+def test_views_running_when_the_sweep_settles_stop_before_their_matching():
+    from concurrent.futures import ThreadPoolExecutor
+
+    from roadreg.initial.search import _Context
+
+    s = generate_scene("intersection", 1, SynthOptions(width=320, height=180, points=50_000))
+    renderer = Renderer(s.cloud, device="cpu")
+    accepted, renders = threading.Event(), []
+    real_render = renderer.render
+
+    def render(camera, pose, options=None):
+        renders.append(pose)
+        if len(renders) > 1:  # the later views render until the first has been accepted
+            assert accepted.wait(60)
+        return real_render(camera, pose, options)
+
+    renderer.render = render
+    hypotheses = [(Pose.from_heading(s.rough_position_world, yaw, 15.0), f"yaw {yaw}") for yaw in (0.0, 90.0, 180.0)]
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        ctx = _Context(renderer, s.camera, to_gray_float(s.image_bgr), InitialGuessOptions(), pool)
+        out = ctx.evaluate_all(hypotheses, stop=lambda c: accepted.set() or True)
+    assert [c.source for c in out] == ["yaw 0.0"]
+    # the other worker's view, and perhaps one the first worker began before the acceptance, rendered, not matched
+    assert 2 <= len(renders) <= 3 and ctx.tried == 1
 
 
 def test_low_texture_fails_with_a_reason(scene_guess):

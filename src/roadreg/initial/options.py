@@ -42,8 +42,8 @@ class InitialGuessOptions:
     up: str = "z"  # z (world +z) or detect (ground plane fit around the rough position)
     # views rendered, matched and solved at once, and candidates re-rendered at once (None: the CPU's cores, 8 at
     # most); the answer is the same for any count, since every view's work is deterministic. With 16 on the GPU
-    # machine's 16 cores the synthetic scenes' initial guess took 0.1-0.3 s longer: views that start before an
-    # early one settles it still run to their end (benchmarks/RESULTS.md, stop 30)
+    # machine's 16 cores the synthetic scenes' initial guess took 0.1-0.3 s longer, while views that started
+    # before an early one settled it still ran to their end (benchmarks/RESULTS.md, stop 30)
     threads: int | None = None
     # of the ground-plane RANSAC; OpenCV's USAC seeds every PnP from its own parameters (randomGeneratorState 0),
     # so a view gives the same pose in any thread

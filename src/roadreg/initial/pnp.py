@@ -45,8 +45,14 @@ def view_correspondences(renderer: Renderer, camera: Camera, pose: Pose, options
     """Render at `pose` (T_cam_from_world) and match the view to the photo's features: photo pixels (M, 2), the
     world points (M, 3) the view shows there, and the view."""
     view = renderer.render(camera, pose, options)
+    return match_view(view, matcher, photo) + (view,)
+
+
+def match_view(view: RenderResult, matcher, photo: Features) -> tuple[np.ndarray, np.ndarray]:
+    """The view's features matched to the photo's: photo pixels (M, 2) and the world points (M, 3) the view
+    shows there."""
     feats = matcher.features(fill_holes(view.gray, view.valid), view.valid)
-    return correspondences(photo, feats, matcher.match(photo, feats), view) + (view,)
+    return correspondences(photo, feats, matcher.match(photo, feats), view)
 
 
 def solve_pnp(uv_px: np.ndarray, xyz_world: np.ndarray, camera: Camera, origin_world: np.ndarray,

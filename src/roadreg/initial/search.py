@@ -14,7 +14,7 @@ import numpy as np
 
 from roadreg.camera import Camera
 from roadreg.initial.options import InitialGuessOptions
-from roadreg.initial.pnp import PnPResult, solve_pnp, view_correspondences
+from roadreg.initial.pnp import PnPResult, match_view, solve_pnp
 from roadreg.initial.up import detect_up
 from roadreg.match import make_matcher
 from roadreg.pose import Pose
@@ -68,25 +68,31 @@ class _Context:
         self._lock = threading.Lock()
         self._polished: dict[int, tuple[Candidate, Candidate]] = {}  # id(hypothesis) -> (it, its polished form)
 
-    def _match_view(self, pose: Pose, source: str) -> tuple[Candidate, RenderResult]:
-        """Render at `pose`, match to the photo, solve PnP: (the candidate, not yet scored by similarity; the view)."""
-        uv, xyz, view = view_correspondences(self.renderer, self.camera, pose, self.opts.render, self.matcher,
-                                             self.photo_features)
+    def _match_view(self, pose: Pose, source: str,
+                    settled: threading.Event | None = None) -> tuple[Candidate, RenderResult]:
+        """Render at `pose`, match to the photo, solve PnP: (the candidate, not yet scored by similarity; the view).
+        Raises _Settled between these steps once `settled` is set."""
+        view = self.renderer.render(self.camera, pose, self.opts.render)
+        _unless_settled(settled)
+        uv, xyz = match_view(view, self.matcher, self.photo_features)
         with self._lock:
             self.tried += 1
+        _unless_settled(settled)
         pnp = solve_pnp(uv, xyz, self.camera, self.renderer.cloud.origin, self.opts.ransac_px)
         return Candidate(pnp, 0.0, source, uv, xyz), view
 
-    def evaluate(self, pose: Pose, source: str) -> Candidate:
+    def evaluate(self, pose: Pose, source: str, settled: threading.Event | None = None) -> Candidate:
         """A hypothesis at `pose`, not yet scored by similarity."""
-        return self._match_view(pose, source)[0]
+        return self._match_view(pose, source, settled)[0]
 
     def evaluate_all(self, hypotheses: list[tuple[Pose, str]],
                      stop: Callable[[Candidate], bool] | None = None) -> list[Candidate]:
         """The hypotheses evaluated in the pool, in order; with `stop`, up to the first candidate it accepts
-        (the same list as evaluating one at a time and stopping there; views already running finish). A view
-        that raises cancels the views after it at once, not when its turn in the order comes."""
-        futures = [self.pool.submit(self.evaluate, pose, name) for pose, name in hypotheses]
+        (the same list as evaluating one at a time and stopping there). Views still running then stop at their
+        next step, so that their threads go to what follows. A view that raises cancels the views after it at
+        once, not when its turn in the order comes."""
+        settled = threading.Event()
+        futures = [self.pool.submit(self.evaluate, pose, name, settled) for pose, name in hypotheses]
         for i, future in enumerate(futures):
             future.add_done_callback(lambda done, later=futures[i + 1:]: _cancel_if_failed(done, later))
         out = []
@@ -96,6 +102,7 @@ class _Context:
                 if stop is not None and stop(out[-1]):
                     break
         finally:  # also on an error: views not yet started are dropped, not waited for
+            settled.set()
             for future in futures:
                 future.cancel()
         return out
@@ -140,6 +147,15 @@ class _Context:
         if not pnp.success or pnp.inliers <= best.pnp.inliers or _differs(pnp.pose, best.pnp.pose, *POOL_WITHIN):
             return best
         return self.scored(Candidate(pnp, 0.0, f"{best.source}+{len(agree)} pooled", uv, xyz))
+
+
+class _Settled(Exception):
+    """Raised in a view whose sweep an earlier view has settled: nobody will read its result."""
+
+
+def _unless_settled(settled: threading.Event | None) -> None:
+    if settled is not None and settled.is_set():
+        raise _Settled
 
 
 def _cancel_if_failed(done: Future, later: list[Future]) -> None:
