@@ -256,35 +256,53 @@ def test_geometry_only_clouds_are_refined_by_pooled_views(scene, monkeypatch):
 def test_pooled_views_that_fail_refuse_the_initial_pose(scene, monkeypatch):
     """Pooled views that never settle speak against the initial pose, and too few matches leave it unconfirmed:
     either way the registration fails with their reason, no pose claimed. A local method that runs away leaves
-    the verified initial pose reported."""
+    the verified initial pose reported. The pooled views' pose needs no comparison with the start's view, so
+    only the pose reported is rendered for its similarity."""
     import dataclasses
     import importlib
 
     from roadreg.initial import InitialGuess
     from roadreg.pipeline import RegisterOptions, register
+    from roadreg.pipeline.register import _SimilarityCheck
     from roadreg.refine import Refinement
 
     cloud = dataclasses.replace(read_cloud(scene / "cloud.laz"), rgb=None, intensity=None)
     camera = read_camera(scene / "camera.json")
     truth = read_pose(scene / "gt.json")
+    settled = truth.perturbed(np.r_[0.02, 0.0, 0.0, np.radians(0.1), 0.0, 0.0])
     reg_module = importlib.import_module("roadreg.pipeline.register")
     monkeypatch.setattr(reg_module, "initial_guess", lambda *a, **k: InitialGuess(True, None, truth, inliers=80))
+    checked = []  # the poses whose views registration scores
+    real_call = _SimilarityCheck.__call__
+
+    def counting_call(self, pose, render_options):
+        checked.append(pose)
+        return real_call(self, pose, render_options)
+
+    monkeypatch.setattr(_SimilarityCheck, "__call__", counting_call)
     far = "pooled views, round 3: the pose does not settle: the round moved it 4.2 deg / 0.90 m"
     few = "pooled views: only 20 PnP inliers of 300 matches (need 100)"
     away = "photometric: the refined pose is 6.6 deg / 1.53 m from the start (allowed 5.0 deg / 2.0 m)"
     outcomes = {"far": Refinement(False, far, None, left_start=True, rounds=3),
-                "few": Refinement(False, few, None), "away": Refinement(False, away, None, left_start=True)}
+                "few": Refinement(False, few, None), "away": Refinement(False, away, None, left_start=True),
+                "settled": Refinement(True, None, settled, rounds=2)}
     renderer = Renderer(cloud, device="cpu")
     photo = np.full((camera.height, camera.width), 0.5, np.float32)
-    for kind, shaded_method, reason in (("far", "views", f"the pooled views contradict the initial pose: {far}"),
-                                        ("few", "views", f"the pooled views cannot confirm the initial pose: {few}"),
-                                        ("away", "photometric", None)):
+    for kind, shaded_method, reason, scored in (
+            ("far", "views", f"the pooled views contradict the initial pose: {far}", []),
+            ("few", "views", f"the pooled views cannot confirm the initial pose: {few}", []),
+            ("away", "photometric", None, [truth]),
+            ("settled", "views", None, [settled])):
         monkeypatch.setattr(reg_module, "refine", lambda *a, kind=kind: outcomes[kind])
+        checked.clear()
         out = register(renderer, camera, photo, truth.centre_world, RegisterOptions(shaded_method=shaded_method))
         assert out.success == (reason is None), (kind, out.reason)
-        if reason is None:
+        assert checked == scored, kind
+        if kind == "away":
             assert out.stage == "initial" and np.allclose(out.pose.T_cam_from_world, truth.T_cam_from_world)
             assert away in out.note
+        elif kind == "settled":
+            assert out.stage == "refine" and out.pose is settled and out.quality()["refine_rounds"] == 2
         else:
             assert out.pose is None and out.reason == reason
             assert out.initial is not None and out.refinement is outcomes[kind]

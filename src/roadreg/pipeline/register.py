@@ -107,8 +107,7 @@ def register(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, positio
     # compared at the refinement's working size: at 640 px the check could not tell 0.7 deg from the truth on the
     # demo scene (NCC 0.584 vs 0.567); at 1280 px it did (0.479 vs 0.577)
     check = _SimilarityCheck(renderer, camera, photo_gray, opts.refine.work_side)
-    similarity = check(start, opts.initial.render)
-    pose, note, refinement = start, None, None
+    pose, note, refinement, similarity = start, None, None, None  # the similarity of `pose`, once rendered
     shaded = resolve_appearance(renderer.cloud, opts.refine.render.appearance) not in ("rgb", "intensity")
     refine_opts = opts.refine
     if shaded and opts.shaded_method is not None:
@@ -143,6 +142,7 @@ def register(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, positio
             # the photometric refinement scored its pose on this very view when the camera has no distortion (it
             # works on the undistorted photo); on the undistorted view instead of the raw one, the check kept the
             # initial pose of one straight-road run that the raw check refines (benchmarks/RESULTS.md, stop 8)
+            similarity = check(start, opts.initial.render)
             same_view = (refinement.similarity is not None and not camera.is_distorted
                          and opts.refine.render == opts.initial.render)
             refined_similarity = refinement.similarity if same_view else check(refinement.pose, opts.initial.render)
@@ -151,6 +151,8 @@ def register(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, positio
             else:
                 note = (f"the refined pose was not kept: its view resembles the photo less (local NCC "
                         f"{refined_similarity:.3f} < {similarity:.3f})")
+    if similarity is None:  # the start stands, and nothing compared it
+        similarity = check(start, opts.initial.render)
     timings["register"] = time.perf_counter() - t0
     if note:
         log.info("%s", note)
