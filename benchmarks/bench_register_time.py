@@ -6,7 +6,9 @@ a coarse level, the finest lifted twice; --compare schedule: other poses, both e
 samples at the view's pixels vs at the cloud points they show (--compare samples: other poses, both errors),
 or on the CPU the renderer's per-pixel kernels and z-buffer in one launch each vs in row bands and ranges of
 points on every core (--compare bands),
-or onnxruntime's idle intra-op threads spinning (its default, kept) vs not (--compare spinning).
+or onnxruntime's idle intra-op threads spinning (its default, kept) vs not (--compare spinning),
+or the initial guess's views that run beside the one that settles its sweep left to run to their end (stop 30) vs
+stopped at their next step (--compare settle).
 
     python benchmarks/bench_register_time.py --device cuda --reps 3
     python benchmarks/bench_register_time.py --device cpu --presets campus --reps 2 --compare refine
@@ -15,6 +17,7 @@ or onnxruntime's idle intra-op threads spinning (its default, kept) vs not (--co
     python benchmarks/bench_register_time.py --device cpu --presets campus,straight-road --compare bands
     python benchmarks/bench_register_time.py --device cpu --reps 2 --compare samples
     python benchmarks/bench_register_time.py --device cpu --presets intersection,campus --reps 3 --compare spinning
+    python benchmarks/bench_register_time.py --device cpu --reps 3 --compare settle
 
 Seed 1 of each preset at 1280x1024 against 3 M points (the issue's size), from the
 scene's rough position. Both variants run in the same process, alternating, after one
@@ -30,6 +33,7 @@ import argparse
 import contextlib
 import statistics
 import time
+from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 
@@ -51,8 +55,8 @@ def main() -> None:
     ap.add_argument("--reps", type=int, default=2, help="runs of each variant per scene")
     ap.add_argument("--points", type=int, default=3_000_000)
     ap.add_argument("--size", default="1280x1024")
-    ap.add_argument("--compare", choices=("views", "refine", "blas", "schedule", "samples", "bands", "spinning"),
-                    default="views")
+    ap.add_argument("--compare", default="views",
+                    choices=("views", "refine", "blas", "schedule", "samples", "bands", "spinning", "settle"))
     ap.add_argument("--reference", type=Path, default=REFERENCE, help="the reference renderer (machine yardstick)")
     args = ap.parse_args()
     device = resolve_device(args.device)
@@ -73,8 +77,8 @@ def main() -> None:
         times: dict[str, list[float]] = {name: [] for name in variants}
         poses, errors = {}, {}
         for _ in range(args.reps):
-            for name, (opts, _, spinning) in variants.items():
-                with _onnx_spinning(spinning):
+            for name, (opts, _, context) in variants.items():
+                with context():
                     t0 = time.perf_counter()
                     reg = register(renderers[name], s.camera, photo, s.rough_position_world, opts)
                     times[name].append(time.perf_counter() - t0)
@@ -99,23 +103,37 @@ def main() -> None:
     print(yardstick.line())
 
 
-def _variants(compare: str) -> dict[str, tuple[RegisterOptions, int | None, bool]]:
-    """Two variants by name: their options, the renderer's cpu_threads and whether onnxruntime's threads spin."""
+def _variants(compare: str) -> dict[str, tuple[RegisterOptions, int | None, Callable]]:
+    """Two variants by name: their options, the renderer's cpu_threads and the context each run is made in."""
+    same = contextlib.nullcontext
     if compare == "bands":
-        return {"one launch": (RegisterOptions(), 1, True), "row bands": (RegisterOptions(), None, True)}
+        return {"one launch": (RegisterOptions(), 1, same), "row bands": (RegisterOptions(), None, same)}
     if compare == "spinning":
-        return {"threads spin (default)": (RegisterOptions(), None, True),
-                "no spinning": (RegisterOptions(), None, False)}
-    return {name: (opts, None, True) for name, opts in _option_variants(compare).items()}
+        return {"threads spin (default)": (RegisterOptions(), None, same),
+                "no spinning": (RegisterOptions(), None, _onnx_without_spinning)}
+    if compare == "settle":
+        return {"views run to their end": (RegisterOptions(), None, _views_run_to_their_end),
+                "views stopped (default)": (RegisterOptions(), None, same)}
+    return {name: (opts, None, same) for name, opts in _option_variants(compare).items()}
 
 
 @contextlib.contextmanager
-def _onnx_spinning(spinning: bool):
-    """Sessions made inside spin their idle intra-op threads when `spinning` (onnxruntime's default, which
-    roadreg keeps), else not."""
-    if spinning:
+def _views_run_to_their_end():
+    """The initial guess as at stop 30: views running when an earlier one settles the sweep finish their work."""
+    import roadreg.initial.search as search
+
+    shipped = search._unless_settled
+    search._unless_settled = lambda settled: None
+    try:
         yield
-        return
+    finally:
+        search._unless_settled = shipped
+
+
+@contextlib.contextmanager
+def _onnx_without_spinning():
+    """Sessions made inside do not spin their idle intra-op threads (onnxruntime's default, which roadreg keeps,
+    is to spin)."""
     import onnxruntime as ort
 
     default = ort.SessionOptions
