@@ -143,8 +143,8 @@ def test_registration_keeps_the_pooled_views_pose_on_its_own_evidence(shaded_sce
     s, renderer, photo, start = shaded_scene
     reg_module = importlib.import_module("roadreg.pipeline.register")
     monkeypatch.setattr(reg_module, "initial_guess", lambda *a, **k: InitialGuess(True, None, start, inliers=80))
-    scores = iter([0.9, 0.1])  # the start's view scores far better than the refined pose's
-    monkeypatch.setattr(reg_module._SimilarityCheck, "__call__", lambda self, pose, opts: next(scores))
+    # the start's view would score far better than the refined pose's
+    monkeypatch.setattr(reg_module._SimilarityCheck, "__call__", lambda self, pose, opts: 0.9 if pose is start else 0.1)
     out = register(renderer, s.camera, photo, s.pose.centre_world,
                    RegisterOptions(refine=RefineOptions(method="photometric", views=4)))
     assert out.success and out.stage == "refine" and out.refinement.samples > 2000 and out.refinement.success
