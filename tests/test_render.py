@@ -40,6 +40,23 @@ def test_sparse_plane_is_filled_and_exact(device, rng):
     assert np.percentile(view.gray[view.valid], 10) < 0.3 and np.percentile(view.gray[view.valid], 90) > 0.7
 
 
+@pytest.mark.parametrize("mode", ["neighbor", "direct"])
+def test_empty_pixels_and_types_are_those_documented(rng, mode):
+    cloud = plane_cloud(rng, 10.0, 4.0, 0.3, cell=2.0)  # 8 m wide, the view 12 m: its sides stay empty
+    view = Renderer(cloud, device="cpu").render(small_camera(), facing_pose(), RenderOptions(mode=mode))
+    empty = ~view.valid
+    assert 0.1 < empty.mean() < 0.9
+    assert (view.gray.dtype, view.depth.dtype, view.xyz_world.dtype, view.normal_cam.dtype, view.source_index.dtype) \
+        == (np.float32, np.float32, np.float64, np.float32, np.int64)
+    assert np.all(view.gray[empty] == 0.0) and np.all(view.source_index[empty] == -1)
+    assert np.isnan(view.depth[empty]).all() and np.isnan(view.xyz_world[empty]).all()
+    assert np.isnan(view.normal_cam[empty]).all()
+    assert np.isfinite(view.xyz_world[view.valid]).all() and (view.source_index[view.valid] >= 0).all()
+    # a direct pixel shows its own point, to float32 precision about the cloud's origin
+    if mode == "direct":
+        np.testing.assert_allclose(view.xyz_world[view.valid], cloud.xyz_world[view.source_index[view.valid]], atol=1e-5)
+
+
 def two_walls(rng):
     near = plane_cloud(rng, 4.0, 1.0, 0.12, origin=ORIGIN)  # sparse: ~1 point per 5 pixels at 4 m
     far = plane_cloud(rng, 12.0, 12.0, 0.05, origin=ORIGIN)  # dense: several points per pixel at 12 m
