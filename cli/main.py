@@ -39,7 +39,14 @@ device_option = click.option(
 def cli(verbose: int, quiet: bool) -> None:
     """Register roadside camera images to prior point clouds."""
     level = logging.ERROR if quiet else (logging.WARNING, logging.INFO, logging.DEBUG)[min(verbose, 2)]
-    logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s", stream=sys.stderr)
+    handler = logging.StreamHandler(sys.stderr)
+    handler.addFilter(_not_a_laspy_error)
+    logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s", handlers=[handler])
+
+
+def _not_a_laspy_error(record: logging.LogRecord) -> bool:
+    """laspy logs each read error before raising it, and the error then comes as roadreg's one line, naming the file."""
+    return not (record.name.split(".")[0] == "laspy" and record.levelno >= logging.ERROR)
 
 
 @cli.command()

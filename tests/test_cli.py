@@ -38,6 +38,19 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path):
     assert len(lines) == 1 and "bad.ply: wrong magic" in lines[0] and "Traceback" not in r.output
 
 
+def test_a_truncated_laz_is_one_line_on_stderr(tmp_path, rng):
+    import subprocess
+    import sys
+
+    path = tmp_path / "cut.laz"
+    write_cloud(path, PointCloud.from_world(rng.uniform(0, 10, size=(20_000, 3)), intensity=np.ones(20_000, np.float32)))
+    path.write_bytes(path.read_bytes()[:5000])
+    r = subprocess.run([sys.executable, "-m", "roadreg.cli", "info", str(path)], capture_output=True, text=True)
+    assert r.returncode == 2
+    assert r.stderr.strip().splitlines() == [f"roadreg: error: {path}: file is truncated or corrupt after 0 of 20000 "
+                                             "points (IoError: failed to fill whole buffer)"]
+
+
 def test_usage_error_is_exit_2():
     assert CliRunner().invoke(cli, ["info"]).exit_code == 2
     assert CliRunner().invoke(cli, ["nonsense"]).exit_code == 2
