@@ -10,7 +10,7 @@ import cv2
 import numpy as np
 
 from roadreg.camera import Camera
-from roadreg.match import Features, Matches
+from roadreg.match import Features, Matcher, Matches
 from roadreg.pose import Pose, mean_pose
 from roadreg.render import Renderer, RenderOptions, RenderResult
 from roadreg.render.fill import fill_holes
@@ -40,7 +40,7 @@ def correspondences(photo: Features, view_features: Features, matches: Matches,
     return photo.keypoints_px[matches.idx0][ok], view.xyz_world[row[ok], col[ok]]
 
 
-def view_correspondences(renderer: Renderer, camera: Camera, pose: Pose, options: RenderOptions, matcher,
+def view_correspondences(renderer: Renderer, camera: Camera, pose: Pose, options: RenderOptions, matcher: Matcher,
                          photo: Features) -> tuple[np.ndarray, np.ndarray, RenderResult]:
     """Render at `pose` (T_cam_from_world) and match the view to the photo's features: photo pixels (M, 2), the
     world points (M, 3) the view shows there, and the view."""
@@ -48,7 +48,7 @@ def view_correspondences(renderer: Renderer, camera: Camera, pose: Pose, options
     return match_view(view, matcher, photo) + (view,)
 
 
-def match_view(view: RenderResult, matcher, photo: Features) -> tuple[np.ndarray, np.ndarray]:
+def match_view(view: RenderResult, matcher: Matcher, photo: Features) -> tuple[np.ndarray, np.ndarray]:
     """The view's features matched to the photo's: photo pixels (M, 2) and the world points (M, 3) the view
     shows there."""
     feats = matcher.features(fill_holes(view.gray, view.valid), view.valid)

@@ -1,8 +1,9 @@
-"""What every matcher returns: keypoints with descriptors per image, and index pairs between two images; and
-the dense descriptor map of one image that a network gives before keypoints are picked."""
+"""What every matcher offers and returns: keypoints with descriptors per image, and index pairs between two
+images; and the dense descriptor map of one image that a network gives before keypoints are picked."""
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 
@@ -39,6 +40,18 @@ class Matches:
 
     def __len__(self) -> int:
         return int(self.idx0.shape[0])
+
+
+class Matcher(Protocol):
+    """A matcher (roadreg.match.make_matcher): features of one gray image, matches between two feature sets."""
+
+    def features(self, gray: np.ndarray, mask: np.ndarray | None = None) -> Features:
+        """Keypoints of the (H, W) float gray image in [0, 1], only where the (H, W) bool mask is True."""
+        ...
+
+    def match(self, f0: Features, f1: Features) -> Matches:
+        """Index pairs between f0 and f1."""
+        ...
 
 
 def mutual_nearest(desc0: np.ndarray, desc1: np.ndarray, min_similarity: float = -1.0,

@@ -4,13 +4,14 @@ from __future__ import annotations
 import logging
 
 from roadreg.errors import InputError, ModelError
+from roadreg.match.base import Matcher
 
 log = logging.getLogger(__name__)
 MATCHERS = ("auto", "xfeat", "sift", "aliked-lightglue")
 
 
-def make_matcher(name: str = "auto"):
-    """A matcher with `features(gray, mask)` and `match(f0, f1)`; raises ModelError if its model is unusable.
+def make_matcher(name: str = "auto") -> Matcher:
+    """The matcher called `name`; raises ModelError if its model is unusable.
 
     'auto' prefers XFeat (on real renders it matched as well as ALIKED + LightGlue or better, at a tenth
     of the time), then ALIKED + LightGlue, then SIFT."""
