@@ -30,7 +30,7 @@ from roadreg.camera import Camera
 from roadreg.errors import ModelError
 from roadreg.initial.pnp import PnPResult, solve_pnp, view_correspondences
 from roadreg.match import make_matcher
-from roadreg.match.base import Features
+from roadreg.match.base import Features, Matcher
 from roadreg.pose import Pose
 from roadreg.refine.features import refine_features
 from roadreg.refine.geometry import moved, sigmas
@@ -63,7 +63,7 @@ def reprojection_jacobian(T_cam_from_world: np.ndarray, xyz_world: np.ndarray, c
     return np.stack(rows, 1).reshape(-1, 6)
 
 
-def _pooled_round(renderer: Renderer, cam: Camera, matcher, photo_features: Features, centre: Pose,
+def _pooled_round(renderer: Renderer, cam: Camera, matcher: Matcher, photo_features: Features, centre: Pose,
                   threshold_px: float, opts: RefineOptions) -> tuple[PnPResult, np.ndarray, np.ndarray]:
     """One round: opts.views views at and around `centre` (T_cam_from_world), their matches with the photo pooled,
     one robust PnP. Returns the PnP, the photo pixels (M, 2) and the world points (M, 3) of the pooled matches."""
