@@ -1,4 +1,6 @@
 import json
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -39,9 +41,6 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path):
 
 
 def test_a_truncated_laz_is_one_line_on_stderr(tmp_path, rng):
-    import subprocess
-    import sys
-
     path = tmp_path / "cut.laz"
     write_cloud(path, PointCloud.from_world(rng.uniform(0, 10, size=(20_000, 3)), intensity=np.ones(20_000, np.float32)))
     path.write_bytes(path.read_bytes()[:5000])
