@@ -116,9 +116,16 @@ def test_render_is_deterministic_and_render_many_matches(rng):
     b = renderer.render(cam, poses[1])
     for key, value in a.as_npz_dict().items():
         assert np.array_equal(value, b.as_npz_dict()[key], equal_nan=True), key
-    many = list(renderer.render_many(cam, poses))
+    alone = [renderer.render(cam, pose) for pose in poses * 2]
+    for in_flight in (1, 2, 3):  # in order, and each view as rendered alone
+        many = list(renderer.render_many(cam, poses * 2, in_flight=in_flight))
+        assert [v.pose for v in many] == poses * 2
+        for view, ref in zip(many, alone):
+            assert np.array_equal(view.gray, ref.gray) and np.array_equal(view.xyz_world, ref.xyz_world, equal_nan=True)
     assert np.array_equal(many[1].gray, a.gray)
     assert not np.array_equal(many[0].gray, many[2].gray)
+    with pytest.raises(InputError, match="in_flight"):
+        list(renderer.render_many(cam, poses, in_flight=0))
 
 
 @pytest.mark.parametrize("device", warp_devices())

@@ -13,6 +13,7 @@ from __future__ import annotations
 import logging
 import os
 import threading
+from collections import deque
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from functools import lru_cache
@@ -405,7 +406,19 @@ class Renderer:
                   opts.mode, "adaptive" if radius < 0 else radius, 100.0 * valid.mean())
         return RenderResult(cam, pose, gray, np.where(valid, depth, nan), xyz, normal, source, valid, radius)
 
-    def render_many(self, camera: Camera, poses: Iterable[Pose], options: RenderOptions | None = None) -> Iterator[RenderResult]:
-        """Render each pose in turn, reusing the uploaded cloud, rays and buffers."""
-        for pose in poses:
-            yield self.render(camera, pose, options)
+    def render_many(self, camera: Camera, poses: Iterable[Pose], options: RenderOptions | None = None,
+                    in_flight: int = 2) -> Iterator[RenderResult]:
+        """Render each pose, in order, reusing the uploaded cloud and rays; up to `in_flight` renders run at once in
+        threads, each with its own device images, so that one view's host maps overlap another's kernels (12
+        hku-mlcc views at 1280x1024 on the 2-core CPU: 6.21 s one at a time, 5.67 s two at a time, 5.79 s three;
+        benchmarks/bench_render_many.py)."""
+        if in_flight < 1:
+            raise InputError(f"in_flight must be >= 1, got {in_flight}")
+        with ThreadPoolExecutor(max_workers=in_flight, thread_name_prefix="roadreg-render") as pool:
+            pending: deque = deque()
+            for pose in poses:
+                if len(pending) == in_flight:
+                    yield pending.popleft().result()
+                pending.append(pool.submit(self.render, camera, pose, options))
+            while pending:
+                yield pending.popleft().result()
