@@ -142,11 +142,13 @@ def main() -> None:
                     help="robust PnP runs averaged on the pooled views' matches (1: stop 19's single run)")
     ap.add_argument("--views-settle", default=f"{RefineOptions.views_settle_deg},{RefineOptions.views_settle_m}",
                     help="DEG,M: a pooled round that moves the pose further starts another (stop 30)")
+    ap.add_argument("--initial-threads", type=int, default=None,
+                    help="views the initial guess renders and matches at once (default: the cores, 8 at most)")
     ap.add_argument("--reference", type=Path, default=REFERENCE, help="the reference renderer (machine yardstick)")
     args = ap.parse_args()
     settle_deg, settle_m = (float(v) for v in args.views_settle.split(","))
     kw = {"pitches_deg": tuple(float(p) for p in args.pitches.split(","))} if args.pitches else {}
-    opts = RegisterOptions(initial=InitialGuessOptions(matcher=args.matcher, **kw),
+    opts = RegisterOptions(initial=InitialGuessOptions(matcher=args.matcher, threads=args.initial_threads, **kw),
                            refine=RefineOptions(method=args.refine_method, views_features=not args.no_views_features,
                                                  views_pnp_runs=args.views_pnp_runs, views_settle_deg=settle_deg,
                                                  views_settle_m=settle_m))

@@ -8,7 +8,8 @@ or on the CPU the renderer's per-pixel kernels and z-buffer in one launch each v
 points on every core (--compare bands),
 or onnxruntime's idle intra-op threads spinning (its default, kept) vs not (--compare spinning),
 or the initial guess's views that run beside the one that settles its sweep left to run to their end (stop 30) vs
-stopped at their next step (--compare settle).
+stopped at their next step (--compare settle), or the initial guess's default threads (the cores, 8 at most) vs 16
+(--compare guess-threads).
 
     python benchmarks/bench_register_time.py --device cuda --reps 3
     python benchmarks/bench_register_time.py --device cpu --presets campus --reps 2 --compare refine
@@ -18,6 +19,7 @@ stopped at their next step (--compare settle).
     python benchmarks/bench_register_time.py --device cpu --reps 2 --compare samples
     python benchmarks/bench_register_time.py --device cpu --presets intersection,campus --reps 3 --compare spinning
     python benchmarks/bench_register_time.py --device cpu --reps 3 --compare settle
+    python benchmarks/bench_register_time.py --device cuda --reps 3 --compare guess-threads
 
 Seed 1 of each preset at 1280x1024 against 3 M points (the issue's size), from the
 scene's rough position. Both variants run in the same process, alternating, after one
@@ -56,7 +58,8 @@ def main() -> None:
     ap.add_argument("--points", type=int, default=3_000_000)
     ap.add_argument("--size", default="1280x1024")
     ap.add_argument("--compare", default="views",
-                    choices=("views", "refine", "blas", "schedule", "samples", "bands", "spinning", "settle"))
+                    choices=("views", "guess-threads", "refine", "blas", "schedule", "samples", "bands", "spinning",
+                             "settle"))
     ap.add_argument("--reference", type=Path, default=REFERENCE, help="the reference renderer (machine yardstick)")
     args = ap.parse_args()
     device = resolve_device(args.device)
@@ -151,11 +154,13 @@ def _onnx_without_spinning():
 
 
 def _option_variants(compare: str) -> dict[str, RegisterOptions]:
-    """The two registration options compared by `compare` (views, blas, schedule, samples or refine)."""
+    """The two registration options compared by `compare` (views, guess-threads, blas, schedule, samples or
+    refine)."""
     base = RegisterOptions()
-    if compare == "views":
-        return {name: replace(base, initial=replace(base.initial, threads=threads))
-                for name, threads in (("views one at a time", 1), ("views in threads", None))}
+    if compare in ("views", "guess-threads"):
+        pair = (("views one at a time", 1), ("views in threads", None)) if compare == "views" else \
+            (("cores, 8 at most (default)", None), ("16 threads", 16))
+        return {name: replace(base, initial=replace(base.initial, threads=threads)) for name, threads in pair}
     if compare == "blas":
         return {name: replace(base, refine=replace(base.refine, blas_threads=n))
                 for name, n in (("BLAS's own threads", None), ("one BLAS thread", 1))}

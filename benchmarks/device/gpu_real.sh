@@ -6,6 +6,7 @@
 # `python benchmarks/device/pack_real.py hku-mlcc .device-real`; POSITIONS picks the rough positions (0,1,2).
 # BASELINE=.device-baseline (made here by `python benchmarks/device/pack_baseline.py COMMIT .device-baseline`,
 # and carried too) then times the library as at COMMIT in the same call, from BASELINE_POSITIONS (POSITIONS).
+# bench_render_many.py runs with faulthandler: it crashed once at its exit on an H100 (stop 32), not again in 8 runs.
 source benchmarks/device/setup.sh || exit 1
 set -o pipefail
 bench() {
@@ -13,7 +14,7 @@ bench() {
     --positions "$2" --pitches 0,12 --reference .device-ref/reference_render.py 2>&1 | grep -v "warning" | tee "$3"
 }
 bench 500 "${POSITIONS:-0,1,2}" "$OUT/real.txt"
-timeout 60 python3 benchmarks/bench_render_many.py --device cuda --realdata .device-real \
+timeout 60 python3 -X faulthandler benchmarks/bench_render_many.py --device cuda --realdata .device-real \
   --reference .device-ref/reference_render.py 2>&1 | grep -v "warning" | tee "$OUT/render_many.txt"
 if [ -n "${BASELINE:-}" ]; then
   removed="$(realpath "$BASELINE/removed.txt")" || exit 1
