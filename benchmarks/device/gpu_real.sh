@@ -6,7 +6,7 @@
 # `python benchmarks/device/pack_real.py hku-mlcc .device-real`; POSITIONS picks the rough positions (0,1,2).
 # BASELINE=.device-baseline (made here by `python benchmarks/device/pack_baseline.py COMMIT .device-baseline`,
 # and carried too) then times the library as at COMMIT in the same call, from BASELINE_POSITIONS (POSITIONS).
-# bench_render_many.py runs with faulthandler: it crashed once at its exit on an H100 (stop 32), not again in 8 runs.
+# bench_render_many.py runs with faulthandler: it crashed once at its exit on an H100 (stop 32), not again in 10 runs.
 source benchmarks/device/setup.sh || exit 1
 set -o pipefail
 bench() {
