@@ -153,14 +153,18 @@ def _onnx_without_spinning():
         ort.SessionOptions = default
 
 
+# the initial guess's view threads compared: name -> InitialGuessOptions.threads
+GUESS_THREADS = {"views": (("views one at a time", 1), ("views in threads", None)),
+                 "guess-threads": (("cores, 8 at most (default)", None), ("16 threads", 16))}
+
+
 def _option_variants(compare: str) -> dict[str, RegisterOptions]:
     """The two registration options compared by `compare` (views, guess-threads, blas, schedule, samples or
     refine)."""
     base = RegisterOptions()
-    if compare in ("views", "guess-threads"):
-        pair = (("views one at a time", 1), ("views in threads", None)) if compare == "views" else \
-            (("cores, 8 at most (default)", None), ("16 threads", 16))
-        return {name: replace(base, initial=replace(base.initial, threads=threads)) for name, threads in pair}
+    if compare in GUESS_THREADS:
+        return {name: replace(base, initial=replace(base.initial, threads=threads))
+                for name, threads in GUESS_THREADS[compare]}
     if compare == "blas":
         return {name: replace(base, refine=replace(base.refine, blas_threads=n))
                 for name, n in (("BLAS's own threads", None), ("one BLAS thread", 1))}
