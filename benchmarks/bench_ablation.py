@@ -37,7 +37,7 @@ from roadreg.refine import RefineOptions
 from roadreg.render import RenderOptions, Renderer
 from roadreg.synth import SynthOptions, generate_scene
 
-from bench_accuracy import header, run_one, summarise, with_cones
+from bench_accuracy import print_table, run_one, with_cones
 from realcases import REALDATA, real_cases
 from reference import REFERENCE, Yardstick
 
@@ -160,9 +160,7 @@ def main() -> None:
     yardstick = Yardstick(resolve_device(args.device), args.reference)
     rows, table = {"variants": variants, "offsets": offsets, "real": real}[args.what](args)
     yardstick.read_again()
-    header()
-    for label, group in table.items():
-        summarise(label, group, yardstick.mean_s)
+    print_table(table, yardstick.mean_s)
     print(yardstick.line())
     if args.json:
         args.json.write_text(json.dumps({"what": args.what, "rows": rows}, indent=1))

@@ -88,6 +88,13 @@ def header() -> None:
     print("|---|---|---|---|---|---|---|---|---|---|---|---|")
 
 
+def print_table(groups: dict[str, list[dict]], yardstick_s: float) -> None:
+    """The header, then a line of `summarise` per group of run rows (label -> rows)."""
+    header()
+    for label, rows in groups.items():
+        summarise(label, rows, yardstick_s)
+
+
 def synth(args, opts: RegisterOptions) -> dict[str, list[dict]]:
     out = {}
     for preset in args.presets.split(","):
@@ -155,9 +162,7 @@ def main() -> None:
     yardstick = Yardstick(resolve_device(args.device), args.reference)
     groups = synth(args, opts) if args.what == "synth" else real(args, opts)
     yardstick.read_again()
-    header()
-    for label, rows in groups.items():
-        summarise(label, rows, yardstick.mean_s)
+    print_table(groups, yardstick.mean_s)
     print(yardstick.line())
 
 
