@@ -411,8 +411,8 @@ class Renderer:
         """Render each pose, in order, reusing the uploaded cloud and rays; up to `in_flight` renders run at once in
         threads, each with device images of its own for the call, so that one view's host maps overlap another's
         kernels (12 hku-mlcc views at 1280x1024 on the 2-core CPU: 6.21 s one at a time, 5.67 s two at a time,
-        5.79 s three; benchmarks/bench_render_many.py). in_flight=1 renders in the caller's thread, into its
-        images."""
+        5.79 s three; on an H100 1.7-2.0x for two, 2.3-2.6x for three; benchmarks/bench_render_many.py).
+        in_flight=1 renders in the caller's thread, into its images."""
         if in_flight < 1:
             raise InputError(f"in_flight must be >= 1, got {in_flight}")
         if in_flight == 1:
