@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from roadreg.refine import RefineOptions
 from roadreg.refine.views import jittered_poses
 
 from realcases import REALDATA, real_cases
@@ -23,7 +24,7 @@ from reference import REFERENCE, Yardstick
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--device", default="auto")
-    ap.add_argument("--views", type=int, default=12)
+    ap.add_argument("--views", type=int, default=RefineOptions.views)
     ap.add_argument("--reps", type=int, default=3)
     ap.add_argument("--in-flight", default="1,2,3")
     ap.add_argument("--realdata", type=Path, default=REALDATA)
@@ -32,7 +33,7 @@ def main() -> None:
     counts = [int(n) for n in args.in_flight.split(",")]
     rc = next(real_cases(args.realdata, "hku-mlcc", args.device))
     yardstick = Yardstick(rc.renderer.device, args.reference)
-    poses = jittered_poses(rc.truth, args.views, 0.3, 3.0, 0)
+    poses = jittered_poses(rc.truth, args.views, RefineOptions.views_jitter_m, RefineOptions.views_jitter_deg, 0)
     list(rc.renderer.render_many(rc.camera, poses[:2]))
     times: dict[int, list[float]] = {n: [] for n in counts}
     sums: dict[int, float] = {}
