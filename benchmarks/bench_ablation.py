@@ -79,13 +79,18 @@ def density_per_m2(cloud: PointCloud, centre_world: np.ndarray) -> float:
     return float(np.count_nonzero(d < 30.0) / (np.pi * 30.0**2))
 
 
+def scene_options(args) -> SynthOptions:
+    """The synthetic scenes' options: --size WxH, --points, --device."""
+    width, height = (int(v) for v in args.size.split("x"))
+    return SynthOptions(width=width, height=height, points=args.points, device=resolve_device(args.device))
+
+
 def variants(args) -> tuple[list[dict], dict[str, list[dict]]]:
     """Every run's row, and the rows by table line."""
     names = args.only.split(",") if args.only else list(VARIANTS)
     rows = []
     for preset in args.presets.split(","):
-        s = generate_scene(preset, 1, SynthOptions(width=1280, height=720, points=args.points,
-                                                   device=resolve_device(args.device)))
+        s = generate_scene(preset, 1, scene_options(args))
         photo = to_gray_float(s.image_bgr)
         for name in names:
             transform, opts = VARIANTS[name]
@@ -123,8 +128,7 @@ def real(args) -> tuple[list[dict], dict[str, list[dict]]]:
 
 def offsets(args) -> tuple[list[dict], dict[str, list[dict]]]:
     """Intersection 1 from each offset: every run's row, and the rows by table line."""
-    s = generate_scene("intersection", 1, SynthOptions(width=1280, height=720, points=args.points,
-                                                         device=resolve_device(args.device)))
+    s = generate_scene("intersection", 1, scene_options(args))
     renderer = Renderer(s.cloud, device=args.device)
     photo = to_gray_float(s.image_bgr)
     rng = np.random.default_rng(0)
@@ -141,13 +145,14 @@ def offsets(args) -> tuple[list[dict], dict[str, list[dict]]]:
                   for offset in sorted({r["offset_m"] for r in rows})}
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("what", choices=["variants", "offsets", "real"])
     ap.add_argument("--device", default="auto")
     ap.add_argument("--presets", default=",".join(PRESETS))
     ap.add_argument("--only", default="", help="comma-separated variant names (default: all)")
     ap.add_argument("--points", type=int, default=3_000_000)
+    ap.add_argument("--size", default="1280x720", help="variants, offsets: photo size WxH")
     ap.add_argument("--offsets", default="0,1,2,3,4,6,8", help="offsets: horizontal distances (m)")
     ap.add_argument("--repeats", type=int, default=2, help="offsets: random directions per distance")
     ap.add_argument("--sources", default="hku-mlcc", help="real: comma-separated sources")
@@ -156,7 +161,7 @@ def main() -> None:
     ap.add_argument("--realdata", type=Path, default=REALDATA)
     ap.add_argument("--reference", type=Path, default=REFERENCE, help="the reference renderer (machine yardstick)")
     ap.add_argument("--json", type=Path)
-    args = ap.parse_args()
+    args = ap.parse_args(argv)
     yardstick = Yardstick(resolve_device(args.device), args.reference)
     rows, table = {"variants": variants, "offsets": offsets, "real": real}[args.what](args)
     yardstick.read_again()

@@ -127,7 +127,7 @@ def real(args, opts: RegisterOptions) -> dict[str, list[dict]]:
     return out
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("what", choices=["synth", "real"])
     ap.add_argument("--device", default="auto")
@@ -152,7 +152,7 @@ def main() -> None:
     ap.add_argument("--initial-threads", type=int, default=None,
                     help="views the initial guess renders and matches at once (default: the cores, 8 at most)")
     ap.add_argument("--reference", type=Path, default=REFERENCE, help="the reference renderer (machine yardstick)")
-    args = ap.parse_args()
+    args = ap.parse_args(argv)
     settle_deg, settle_m = (float(v) for v in args.views_settle.split(","))
     kw = {"pitches_deg": tuple(float(p) for p in args.pitches.split(","))} if args.pitches else {}
     opts = RegisterOptions(initial=InitialGuessOptions(matcher=args.matcher, threads=args.initial_threads, **kw),

@@ -1,11 +1,16 @@
-"""The benchmarks' accuracy table (bench_accuracy.print_table, which bench_ablation prints too) for known runs."""
+"""The benchmarks' accuracy table (bench_accuracy.print_table, which bench_ablation prints too) for known runs, and
+the two accuracy benchmarks run end to end on a small scene."""
+import json
 import sys
 from pathlib import Path
 
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+import bench_ablation  # noqa: E402
+import bench_accuracy  # noqa: E402
 from bench_accuracy import print_table  # noqa: E402
+from reference import REFERENCE  # noqa: E402
 
 
 def test_the_accuracy_table_counts_wrong_poses_apart_and_gives_their_medians(capsys):
@@ -28,3 +33,43 @@ def test_the_accuracy_table_counts_wrong_poses_apart_and_gives_their_medians(cap
     assert cones != cones  # no cone rows: NaN
     assert (time_s, yardsticks) == pytest.approx((20.0, 10.0), abs=0.05)
     assert out[3].startswith("| set B | 1 | 1 | 0 | 1 | 0.200 |")
+
+
+def table_line(out: str, label: str) -> list[str]:
+    """The cells of the table line whose first cell is `label`."""
+    for line in out.splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if line.startswith("|") and cells[0] == label:
+            return cells
+    raise AssertionError(f"no table line {label!r} in:\n{out}")
+
+
+@pytest.fixture
+def reference():
+    if not REFERENCE.is_file():
+        pytest.skip(f"the reference renderer (the machine yardstick) is not at {REFERENCE}")
+    return REFERENCE
+
+
+def test_the_accuracy_benchmark_runs_to_its_table(capsys, reference):
+    bench_accuracy.main(["synth", "--device", "cpu", "--presets", "intersection", "--seeds", "1", "--positions", "1",
+                         "--points", "200000", "--size", "640x360", "--reference", str(reference)])
+    out = capsys.readouterr().out
+    cells = table_line(out, "intersection")
+    assert cells[1:5] == ["1", "1", "0", "1"]  # runs, registered, wrong, within 1 deg / 0.5 m
+    # a small scene's registration: well inside the protocol's 1 deg / 0.5 m (0.09 deg / 0.025 m when written)
+    assert float(cells[5]) < 0.3 and float(cells[7]) < 0.1
+    assert "machine yardstick" in out.splitlines()[-1]
+
+
+def test_the_ablation_benchmark_runs_to_its_table_and_json(capsys, reference, tmp_path):
+    path = tmp_path / "ablation.json"
+    bench_ablation.main(["variants", "--device", "cpu", "--presets", "intersection", "--only", "default,15 cm voxels",
+                         "--points", "200000", "--size", "640x360", "--reference", str(reference), "--json", str(path)])
+    out = capsys.readouterr().out
+    assert table_line(out, "default")[1:4] == ["1", "1", "0"]
+    assert table_line(out, "15 cm voxels")[1] == "1"
+    rows = json.loads(path.read_text())["rows"]
+    assert [r["variant"] for r in rows] == ["default", "15 cm voxels"]
+    assert rows[1]["points"] < rows[0]["points"]  # the thinned cloud was the one registered
+    assert rows[0]["density_m2"] > rows[1]["density_m2"] > 0
