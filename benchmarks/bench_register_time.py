@@ -9,7 +9,8 @@ points on every core (--compare bands),
 or onnxruntime's idle intra-op threads spinning (its default, kept) vs not (--compare spinning),
 or the initial guess's views that run beside the one that settles its sweep left to run to their end (stop 30) vs
 stopped at their next step (--compare settle), or the initial guess's default threads (the cores, 8 at most) vs 16
-(--compare guess-threads).
+(--compare guess-threads), or registration without the test that the pose's view stands out from views turned
+12 px from it (as before stop 33) vs with it (--compare margin: four more renders at the check's size).
 
     python benchmarks/bench_register_time.py --device cuda --reps 3
     python benchmarks/bench_register_time.py --device cpu --presets campus --reps 2 --compare refine
@@ -20,6 +21,7 @@ stopped at their next step (--compare settle), or the initial guess's default th
     python benchmarks/bench_register_time.py --device cpu --presets intersection,campus --reps 3 --compare spinning
     python benchmarks/bench_register_time.py --device cpu --reps 3 --compare settle
     python benchmarks/bench_register_time.py --device cuda --reps 3 --compare guess-threads
+    python benchmarks/bench_register_time.py --device cpu --reps 3 --compare margin
 
 Seed 1 of each preset at 1280x1024 against 3 M points (the issue's size), from the
 scene's rough position. Both variants run in the same process, alternating, after one
@@ -59,7 +61,7 @@ def main() -> None:
     ap.add_argument("--size", default="1280x1024")
     ap.add_argument("--compare", default="views",
                     choices=("views", "guess-threads", "refine", "blas", "schedule", "samples", "bands", "spinning",
-                             "settle"))
+                             "settle", "margin"))
     ap.add_argument("--reference", type=Path, default=REFERENCE, help="the reference renderer (machine yardstick)")
     args = ap.parse_args()
     device = resolve_device(args.device)
@@ -159,7 +161,7 @@ GUESS_THREADS = {"views": (("views one at a time", 1), ("views in threads", None
 
 
 def _option_variants(compare: str) -> dict[str, RegisterOptions]:
-    """The two registration options compared by `compare` (views, guess-threads, blas, schedule, samples or
+    """The two registration options compared by `compare` (views, guess-threads, blas, schedule, margin, samples or
     refine)."""
     base = RegisterOptions()
     if compare in GUESS_THREADS:
@@ -172,6 +174,8 @@ def _option_variants(compare: str) -> dict[str, RegisterOptions]:
         return {"stop 9 schedule": replace(base, refine=replace(base.refine, photometric_coarse_rounds=10,
                                                                  photometric_final_lifts=1)),
                 "current schedule": base}
+    if compare == "margin":
+        return {"no margin test (stop 32)": replace(base, min_similarity_margin=None), "margin test (default)": base}
     if compare == "samples":
         return {"samples at pixels": replace(base, refine=replace(base.refine, photometric_at="pixels")),
                 "samples at points": base}

@@ -333,10 +333,61 @@ def test_the_refined_pose_is_kept_on_the_checks_own_score(scene, monkeypatch):
     monkeypatch.setattr(_SimilarityCheck, "__call__", counting_call)
     out = register(renderer, camera, photo, None, opts, init_pose=start)
     assert out.success and out.stage == "refine" and out.pose.rotation_error_deg(truth) < 0.1
-    assert len(checked) == 1  # the start only: the refined pose's score came with the refinement
+    # the start, then the four views turned from the pose claimed: the refined pose's score came with the
+    # refinement
+    assert len(checked) == 5 and checked[0] is start
     check = _SimilarityCheck(renderer, camera, photo, opts.refine.work_side)
     assert out.similarity == out.refinement.similarity == check(out.pose, opts.initial.render)
     assert out.similarity > check(start, opts.initial.render)
     checked.clear()
     distorted = register(renderer, raw_camera, raw_photo, None, opts, init_pose=start)
-    assert distorted.success and len(checked) == 2  # the raw photo is not the refinement's view: checked afresh
+    assert distorted.success and len(checked) == 6  # the raw photo is not the refinement's view: checked afresh
+
+
+def test_a_pose_whose_view_does_not_stand_out_is_refused(scene, monkeypatch):
+    """A cloud with colour: the pose claimed must score clearly above the four views turned 12 px from it about
+    the camera's x and y axes. The scene's own photo singles its pose out; a photo of another scene (the same
+    photo turned upside down) resembles the view nowhere, so no pose is claimed, and the reason says why."""
+    import importlib
+
+    from roadreg.initial import InitialGuess
+    from roadreg.io.images import read_image, to_gray_float
+    from roadreg.pipeline import RegisterOptions, register
+    from roadreg.pipeline.register import _SimilarityCheck
+    from roadreg.pose import rotation_angle_deg
+
+    camera = read_camera(scene / "camera.json")
+    photo = to_gray_float(read_image(scene / "image.png"))
+    truth = read_pose(scene / "gt.json")
+    renderer = Renderer(read_cloud(scene / "cloud.laz"), device="cpu")
+    reg_module = importlib.import_module("roadreg.pipeline.register")
+    monkeypatch.setattr(reg_module, "initial_guess", lambda *a, **k: InitialGuess(True, None, truth, inliers=80))
+    checked = []
+    real_call = _SimilarityCheck.__call__
+
+    def counting_call(self, pose, render_options):
+        checked.append(pose)
+        return real_call(self, pose, render_options)
+
+    monkeypatch.setattr(_SimilarityCheck, "__call__", counting_call)
+    opts = RegisterOptions(do_refine=False)
+    out = register(renderer, camera, photo, truth.centre_world, opts)
+    assert out.success and out.stage == "initial"
+    assert out.similarity_margin > 0.1 and out.quality()["similarity_margin"] == round(out.similarity_margin, 4)
+    # the four turned views: 12 px at the check's size about the camera's x and y axes, each way, no translation
+    fx = _SimilarityCheck(renderer, camera, photo, opts.refine.work_side).camera.fx
+    turned = checked[1:]
+    assert len(turned) == 4
+    for pose in turned:
+        assert rotation_angle_deg(pose.R, truth.R) == pytest.approx(np.degrees(12.0 / fx), rel=1e-6)
+        assert np.allclose(pose.centre_world, truth.centre_world, atol=1e-6)
+        delta = pose.R @ truth.R.T  # in the camera frame: no turn about the optical axis
+        assert abs(delta[0, 1]) < 1e-9 and abs(delta[1, 0]) < 1e-9
+
+    wrong = register(renderer, camera, np.ascontiguousarray(photo[::-1]), truth.centre_world, opts)
+    assert not wrong.success and wrong.pose is None
+    assert wrong.similarity_margin < 0.05 and wrong.initial is not None
+    assert "does not stand out" in wrong.reason and "need 0.05" in wrong.reason
+    untested = register(renderer, camera, np.ascontiguousarray(photo[::-1]), truth.centre_world,
+                        RegisterOptions(do_refine=False, min_similarity_margin=None))
+    assert untested.success and untested.similarity_margin is None and "similarity_margin" not in untested.quality()

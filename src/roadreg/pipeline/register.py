@@ -5,7 +5,8 @@ photo at least as well (local NCC): refinement can lock onto wrong edges, and th
 similarity is the one check that needs no ground truth. Pooled views (the refinement of
 clouds without colour or intensity) are the exception: they verify their pose by their
 own PnP, since shaded views score as low at the truth as off it, and when they fail no pose
-is claimed.
+is claimed. For the others the pose claimed must stand out: its view must resemble the photo
+clearly better than views turned a few pixels from it, or no pose is claimed.
 """
 from __future__ import annotations
 
@@ -38,6 +39,14 @@ class RegisterOptions:
     # hku-mlcc the photometric refinement moved all 9 such poses it was allowed to keep away from the truth
     # (0.29 -> 0.97 deg at worst); pooled views bring them closer (benchmarks/RESULTS.md)
     shaded_method: str | None = "views"
+    # a cloud with colour or intensity: the pose claimed must score this much local NCC above the best of four
+    # views turned by similarity_turn_px (at the check's size) about the camera's x and y axes (None: no test).
+    # At the truth the margin was 0.15-0.62 on the synthetic presets and 0.16-0.17 on pjlab's auto_calib sweep;
+    # KITTI's and nuScenes' sweeps, whose intensity views match their photos no better at the truth than off
+    # it, gave -0.07 to +0.03 there, and a KITTI pose registered 3.4 deg off gave 0.008 (benchmarks/RESULTS.md,
+    # stop 33)
+    min_similarity_margin: float | None = 0.05
+    similarity_turn_px: float = 12.0
 
     def __post_init__(self) -> None:
         if self.shaded_method is not None and self.shaded_method not in REFINE_METHODS:
@@ -56,10 +65,14 @@ class Registration:
     refinement: Refinement | None = None
     note: str | None = None  # e.g. why the refined pose was not kept
     timings_s: dict = field(default_factory=dict)
+    # similarity minus the best of the turned views' (RegisterOptions.min_similarity_margin); None: not tested
+    similarity_margin: float | None = None
 
     def quality(self) -> dict:
         """The result.json quality block."""
         q = {"stage": self.stage, "similarity": round(self.similarity, 4), "note": self.note}
+        if self.similarity_margin is not None:
+            q["similarity_margin"] = round(self.similarity_margin, 4)
         if self.initial is not None:
             q.update(initial_inliers=self.initial.inliers, initial_spread=round(self.initial.spread, 4),
                      initial_rmse_px=_finite(self.initial.rmse_px), initial_strategy=self.initial.strategy,
@@ -86,6 +99,13 @@ class _SimilarityCheck:
     def __call__(self, pose: Pose, render_options) -> float:
         view = self.renderer.render(self.camera, pose, render_options)
         return local_ncc(view.gray, self.photo, view.valid)
+
+    def margin(self, pose: Pose, similarity: float, render_options, turn_px: float) -> float:
+        """`similarity` (the pose's) minus the best score of the four views turned from the pose by turn_px
+        pixels (at the check's size) either way about the camera's x and y axes."""
+        angle = turn_px / self.camera.fx
+        turns = [np.r_[0.0, 0.0, 0.0, sign * angle * axis] for axis in np.eye(3)[:2] for sign in (-1.0, 1.0)]
+        return similarity - max(self(pose.perturbed(xi), render_options) for xi in turns)
 
 
 def register(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, position_world: np.ndarray | None,
@@ -153,7 +173,15 @@ def register(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, positio
                         f"{refined_similarity:.3f} < {similarity:.3f})")
     if similarity is None:  # the start stands, and nothing compared it
         similarity = check(start, opts.initial.render)
+    margin = None
+    if not shaded and opts.min_similarity_margin is not None:
+        margin = check.margin(pose, similarity, opts.initial.render, opts.similarity_turn_px)
     timings["register"] = time.perf_counter() - t0
+    if margin is not None and margin < opts.min_similarity_margin:
+        reason = (f"the {stage} pose does not stand out: its view's local NCC with the photo, {similarity:.3f}, is "
+                  f"{margin:+.3f} over views turned {opts.similarity_turn_px:g} px from it (need "
+                  f"{opts.min_similarity_margin:g}); the photo does not single it out")
+        return Registration(False, reason, None, stage, similarity, guess, refinement, note, timings, margin)
     if note:
         log.info("%s", note)
-    return Registration(True, None, pose, stage, similarity, guess, refinement, note, timings)
+    return Registration(True, None, pose, stage, similarity, guess, refinement, note, timings, margin)
