@@ -333,28 +333,26 @@ def test_the_refined_pose_is_kept_on_the_checks_own_score(scene, monkeypatch):
     monkeypatch.setattr(_SimilarityCheck, "__call__", counting_call)
     out = register(renderer, camera, photo, None, opts, init_pose=start)
     assert out.success and out.stage == "refine" and out.pose.rotation_error_deg(truth) < 0.1
-    # the start, then the four views turned from the pose claimed: the refined pose's score came with the
-    # refinement
-    assert len(checked) == 5 and checked[0] is start
+    assert len(checked) == 1  # the start only: the refined pose's score came with the refinement
     check = _SimilarityCheck(renderer, camera, photo, opts.refine.work_side)
     assert out.similarity == out.refinement.similarity == check(out.pose, opts.initial.render)
     assert out.similarity > check(start, opts.initial.render)
     checked.clear()
     distorted = register(renderer, raw_camera, raw_photo, None, opts, init_pose=start)
-    assert distorted.success and len(checked) == 6  # the raw photo is not the refinement's view: checked afresh
+    assert distorted.success and len(checked) == 2  # the raw photo is not the refinement's view: checked afresh
 
 
 def test_a_pose_whose_view_does_not_stand_out_is_refused(scene, monkeypatch):
-    """A cloud with colour: the pose claimed must score clearly above the four views turned 12 px from it about
-    the camera's x and y axes. The scene's own photo singles its pose out; a photo of another scene (the same
-    photo turned upside down) resembles the view nowhere, so no pose is claimed, and the reason says why."""
+    """A cloud with colour: the pose claimed must score clearly above the photo shifted 12 px up, down, left or
+    right. The scene's own photo singles its pose out; the same photo upside down resembles the view nowhere,
+    so no pose is claimed, and the reason says why. The margin reuses the view the similarity was scored on."""
     import importlib
 
     from roadreg.initial import InitialGuess
     from roadreg.io.images import read_image, to_gray_float
     from roadreg.pipeline import RegisterOptions, register
     from roadreg.pipeline.register import _SimilarityCheck
-    from roadreg.pose import rotation_angle_deg
+    from roadreg.similarity import local_ncc_shifted
 
     camera = read_camera(scene / "camera.json")
     photo = to_gray_float(read_image(scene / "image.png"))
@@ -362,27 +360,23 @@ def test_a_pose_whose_view_does_not_stand_out_is_refused(scene, monkeypatch):
     renderer = Renderer(read_cloud(scene / "cloud.laz"), device="cpu")
     reg_module = importlib.import_module("roadreg.pipeline.register")
     monkeypatch.setattr(reg_module, "initial_guess", lambda *a, **k: InitialGuess(True, None, truth, inliers=80))
-    checked = []
-    real_call = _SimilarityCheck.__call__
+    renders = []
+    real_render = Renderer.render
 
-    def counting_call(self, pose, render_options):
-        checked.append(pose)
-        return real_call(self, pose, render_options)
+    def counting_render(self, *args, **kwargs):
+        renders.append(args[1])
+        return real_render(self, *args, **kwargs)
 
-    monkeypatch.setattr(_SimilarityCheck, "__call__", counting_call)
+    monkeypatch.setattr(Renderer, "render", counting_render)
     opts = RegisterOptions(do_refine=False)
     out = register(renderer, camera, photo, truth.centre_world, opts)
-    assert out.success and out.stage == "initial"
+    assert out.success and out.stage == "initial" and renders == [truth]  # one view for the score and the margin
     assert out.similarity_margin > 0.1 and out.quality()["similarity_margin"] == round(out.similarity_margin, 4)
-    # the four turned views: 12 px at the check's size about the camera's x and y axes, each way, no translation
-    fx = _SimilarityCheck(renderer, camera, photo, opts.refine.work_side).camera.fx
-    turned = checked[1:]
-    assert len(turned) == 4
-    for pose in turned:
-        assert rotation_angle_deg(pose.R, truth.R) == pytest.approx(np.degrees(12.0 / fx), rel=1e-6)
-        assert np.allclose(pose.centre_world, truth.centre_world, atol=1e-6)
-        delta = pose.R @ truth.R.T  # in the camera frame: no turn about the optical axis
-        assert abs(delta[0, 1]) < 1e-9 and abs(delta[1, 0]) < 1e-9
+    check = _SimilarityCheck(renderer, camera, photo, opts.refine.work_side)
+    view = real_render(renderer, check.camera, truth, opts.initial.render)
+    scores = local_ncc_shifted(view.gray, check.photo, view.valid, [(0, 0), (-12, 0), (12, 0), (0, -12), (0, 12)])
+    assert out.similarity == pytest.approx(scores[0], abs=1e-9)
+    assert out.similarity_margin == pytest.approx(scores[0] - scores[1:].max(), abs=1e-9)
 
     wrong = register(renderer, camera, np.ascontiguousarray(photo[::-1]), truth.centre_world, opts)
     assert not wrong.success and wrong.pose is None

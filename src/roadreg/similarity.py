@@ -45,14 +45,36 @@ def local_ncc(render: np.ndarray, photo: np.ndarray, valid: np.ndarray, blur_px:
     between a render and a photo. In [-1, 1]; valid pixels only (eroded by 2 px, holes filled
     with the render's median first so that they add no edges).
     """
+    return float(local_ncc_shifted(render, photo, valid, [(0, 0)], blur_px, window_px)[0])
+
+
+def local_ncc_shifted(render: np.ndarray, photo: np.ndarray, valid: np.ndarray, shifts_px: list[tuple[int, int]],
+                      blur_px: float = 2.0, window_px: float = 8.0) -> np.ndarray:
+    """`local_ncc` with the photo displaced by each (dx, dy) of shifts_px (integer pixels): render pixel (x, y)
+    against photo pixel (x + dx, y + dy), over the valid pixels whose partner lies in the photo. (len(shifts),)
+    float64; (0, 0) gives local_ncc. Both images are normalised once for all the shifts."""
     if render.shape != photo.shape or valid.shape != render.shape:
         raise ValueError(f"shapes differ: render {render.shape}, photo {photo.shape}, valid {valid.shape}")
     mask = cv2.erode(valid.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0
+    scores = np.zeros(len(shifts_px))
     if mask.sum() < 16:
-        return 0.0
+        return scores
     filled = np.where(valid, render, np.median(render[valid])).astype(np.float32)
-    a = local_normalise(cv2.GaussianBlur(filled, (0, 0), blur_px), window_px)[mask]
-    b = local_normalise(cv2.GaussianBlur(np.asarray(photo, np.float32), (0, 0), blur_px), window_px)[mask]
-    a, b = a - a.mean(), b - b.mean()
-    den = float(np.sqrt((a * a).sum() * (b * b).sum()))
-    return float((a * b).sum()) / den if den > 0 else 0.0
+    a_img = local_normalise(cv2.GaussianBlur(filled, (0, 0), blur_px), window_px)
+    b_img = local_normalise(cv2.GaussianBlur(np.asarray(photo, np.float32), (0, 0), blur_px), window_px)
+    h, w = mask.shape
+    for k, (dx, dy) in enumerate(shifts_px):
+        (ry, py), (rx, px) = _overlap(h, int(dy)), _overlap(w, int(dx))
+        m = mask[ry, rx]
+        if m.sum() < 16:
+            continue
+        a, b = a_img[ry, rx][m], b_img[py, px][m]
+        a, b = a - a.mean(), b - b.mean()
+        den = float(np.sqrt((a * a).sum() * (b * b).sum()))
+        scores[k] = float((a * b).sum()) / den if den > 0 else 0.0
+    return scores
+
+
+def _overlap(n: int, d: int) -> tuple[slice, slice]:
+    """The index ranges i (render) and i + d (photo) that both lie in [0, n)."""
+    return slice(max(0, -d), n - max(0, d)), slice(max(0, d), n - max(0, -d))

@@ -6,7 +6,7 @@ similarity is the one check that needs no ground truth. Pooled views (the refine
 clouds without colour or intensity) are the exception: they verify their pose by their
 own PnP, since shaded views score as low at the truth as off it, and when they fail no pose
 is claimed. For the others the pose claimed must stand out: its view must resemble the photo
-clearly better than views turned a few pixels from it, or no pose is claimed.
+clearly better than it resembles the photo shifted a few pixels, or no pose is claimed.
 """
 from __future__ import annotations
 
@@ -23,7 +23,7 @@ from roadreg.pose import Pose
 from roadreg.refine import REFINE_METHODS, Refinement, RefineOptions, refine
 from roadreg.render import Renderer
 from roadreg.render.values import resolve_appearance
-from roadreg.similarity import local_ncc
+from roadreg.similarity import local_ncc, local_ncc_shifted
 
 log = logging.getLogger(__name__)
 
@@ -39,14 +39,14 @@ class RegisterOptions:
     # hku-mlcc the photometric refinement moved all 9 such poses it was allowed to keep away from the truth
     # (0.29 -> 0.97 deg at worst); pooled views bring them closer (benchmarks/RESULTS.md)
     shaded_method: str | None = "views"
-    # a cloud with colour or intensity: the pose claimed must score this much local NCC above the best of four
-    # views turned by similarity_turn_px (at the check's size) about the camera's x and y axes (None: no test).
-    # At the truth the margin was 0.15-0.62 on the synthetic presets and 0.16-0.17 on pjlab's auto_calib sweep;
-    # KITTI's and nuScenes' sweeps, whose intensity views match their photos no better at the truth than off
-    # it, gave -0.07 to +0.03 there, and a KITTI pose registered 3.4 deg off gave 0.008 (benchmarks/RESULTS.md,
-    # stop 33)
+    # a cloud with colour or intensity: the pose claimed must score this much local NCC above the best of the
+    # photo shifted by similarity_shift_px (at the check's size) up, down, left or right, which is what turning
+    # the camera that far about its x or y axis does to the view, to first order (None: no test). At the truth
+    # the margin was 0.15-0.62 on the synthetic presets and 0.16-0.17 on pjlab's auto_calib sweep; KITTI's and
+    # nuScenes' sweeps, whose intensity views match their photos no better at the truth than off it, gave -0.07
+    # to +0.03 there, and a KITTI pose registered 3.4 deg off gave 0.008 (benchmarks/RESULTS.md, stop 33)
     min_similarity_margin: float | None = 0.05
-    similarity_turn_px: float = 12.0
+    similarity_shift_px: int = 12
 
     def __post_init__(self) -> None:
         if self.shaded_method is not None and self.shaded_method not in REFINE_METHODS:
@@ -65,7 +65,7 @@ class Registration:
     refinement: Refinement | None = None
     note: str | None = None  # e.g. why the refined pose was not kept
     timings_s: dict = field(default_factory=dict)
-    # similarity minus the best of the turned views' (RegisterOptions.min_similarity_margin); None: not tested
+    # similarity minus the best of the shifted photo's (RegisterOptions.min_similarity_margin); None: not tested
     similarity_margin: float | None = None
 
     def quality(self) -> dict:
@@ -95,17 +95,23 @@ class _SimilarityCheck:
     def __init__(self, renderer: Renderer, camera: Camera, photo_gray: np.ndarray, side: int):
         self.renderer = renderer
         self.photo, self.camera = camera.fit_image(np.asarray(photo_gray, np.float32), side)
+        self._last: tuple | None = None  # (pose, render options, view) of the latest render
+
+    def _view(self, pose: Pose, render_options):
+        if self._last is None or self._last[0] is not pose or self._last[1] != render_options:
+            self._last = (pose, render_options, self.renderer.render(self.camera, pose, render_options))
+        return self._last[2]
 
     def __call__(self, pose: Pose, render_options) -> float:
-        view = self.renderer.render(self.camera, pose, render_options)
+        view = self._view(pose, render_options)
         return local_ncc(view.gray, self.photo, view.valid)
 
-    def margin(self, pose: Pose, similarity: float, render_options, turn_px: float) -> float:
-        """`similarity` (the pose's) minus the best score of the four views turned from the pose by turn_px
-        pixels (at the check's size) either way about the camera's x and y axes."""
-        angle = turn_px / self.camera.fx
-        turns = [np.r_[0.0, 0.0, 0.0, sign * angle * axis] for axis in np.eye(3)[:2] for sign in (-1.0, 1.0)]
-        return similarity - max(self(pose.perturbed(xi), render_options) for xi in turns)
+    def margin(self, pose: Pose, render_options, shift_px: int) -> float:
+        """The pose's score minus the best score of the photo shifted by shift_px up, down, left or right."""
+        shifts = [(0, 0), (-shift_px, 0), (shift_px, 0), (0, -shift_px), (0, shift_px)]
+        view = self._view(pose, render_options)
+        scores = local_ncc_shifted(view.gray, self.photo, view.valid, shifts)
+        return float(scores[0] - scores[1:].max())
 
 
 def register(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, position_world: np.ndarray | None,
@@ -175,11 +181,11 @@ def register(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, positio
         similarity = check(start, opts.initial.render)
     margin = None
     if not shaded and opts.min_similarity_margin is not None:
-        margin = check.margin(pose, similarity, opts.initial.render, opts.similarity_turn_px)
+        margin = check.margin(pose, opts.initial.render, opts.similarity_shift_px)
     timings["register"] = time.perf_counter() - t0
     if margin is not None and margin < opts.min_similarity_margin:
         reason = (f"the {stage} pose does not stand out: its view's local NCC with the photo, {similarity:.3f}, is "
-                  f"{margin:+.3f} over views turned {opts.similarity_turn_px:g} px from it (need "
+                  f"{margin:+.3f} over the photo shifted {opts.similarity_shift_px} px (need "
                   f"{opts.min_similarity_margin:g}); the photo does not single it out")
         return Registration(False, reason, None, stage, similarity, guess, refinement, note, timings, margin)
     if note:
