@@ -9,8 +9,9 @@ points on every core (--compare bands),
 or onnxruntime's idle intra-op threads spinning (its default, kept) vs not (--compare spinning),
 or the initial guess's views that run beside the one that settles its sweep left to run to their end (stop 30) vs
 stopped at their next step (--compare settle), or the initial guess's default threads (the cores, 8 at most) vs 16
-(--compare guess-threads), or registration without the test that the pose's view stands out from views turned
-12 px from it (as before stop 33) vs with it (--compare margin: four more renders at the check's size).
+(--compare guess-threads), or registration without the test that the pose's view resembles the photo clearly
+better than the photo shifted 12 px (as before stop 33) vs with it (--compare margin: five correlations on the view
+the similarity was scored on, or one render where the refinement scored it).
 
     python benchmarks/bench_register_time.py --device cuda --reps 3
     python benchmarks/bench_register_time.py --device cpu --presets campus --reps 2 --compare refine

@@ -381,7 +381,7 @@ def test_a_pose_whose_view_does_not_stand_out_is_refused(scene, monkeypatch):
     wrong = register(renderer, camera, np.ascontiguousarray(photo[::-1]), truth.centre_world, opts)
     assert not wrong.success and wrong.pose is None
     assert wrong.similarity_margin < 0.05 and wrong.initial is not None
-    assert "does not stand out" in wrong.reason and "need 0.05" in wrong.reason
+    assert wrong.reason.startswith("the initial pose does not stand out") and "need 0.05" in wrong.reason
     untested = register(renderer, camera, np.ascontiguousarray(photo[::-1]), truth.centre_world,
                         RegisterOptions(do_refine=False, min_similarity_margin=None))
     assert untested.success and untested.similarity_margin is None and "similarity_margin" not in untested.quality()

@@ -42,9 +42,10 @@ class RegisterOptions:
     # a cloud with colour or intensity: the pose claimed must score this much local NCC above the best of the
     # photo shifted by similarity_shift_px (at the check's size) up, down, left or right, which is what turning
     # the camera that far about its x or y axis does to the view, to first order (None: no test). At the truth
-    # the margin was 0.15-0.62 on the synthetic presets and 0.16-0.17 on pjlab's auto_calib sweep; KITTI's and
-    # nuScenes' sweeps, whose intensity views match their photos no better at the truth than off it, gave -0.07
-    # to +0.03 there, and a KITTI pose registered 3.4 deg off gave 0.008 (benchmarks/RESULTS.md, stop 33)
+    # the margin was 0.14-0.62 on the 18 synthetic scenes and 0.175 on pjlab's auto_calib sweep; KITTI's and
+    # nuScenes' sweeps, whose intensity views match their photos no better at the truth than off it, gave -0.073
+    # to +0.030 there (pjlab's manual_calib -0.004), and a KITTI pose registered 3.3 deg off gave 0.009
+    # (benchmarks/RESULTS.md, stop 33)
     min_similarity_margin: float | None = 0.05
     similarity_shift_px: int = 12
 
@@ -184,7 +185,8 @@ def register(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, positio
         margin = check.margin(pose, opts.initial.render, opts.similarity_shift_px)
     timings["register"] = time.perf_counter() - t0
     if margin is not None and margin < opts.min_similarity_margin:
-        reason = (f"the {stage} pose does not stand out: its view's local NCC with the photo, {similarity:.3f}, is "
+        which = {"refine": "refined", "initial": "initial", "given": "given"}[stage]
+        reason = (f"the {which} pose does not stand out: its view's local NCC with the photo, {similarity:.3f}, is "
                   f"{margin:+.3f} over the photo shifted {opts.similarity_shift_px} px (need "
                   f"{opts.min_similarity_margin:g}); the photo does not single it out")
         return Registration(False, reason, None, stage, similarity, guess, refinement, note, timings, margin)
