@@ -1,4 +1,6 @@
 """End to end on synthetic scenes (CPU): register, evaluate, locate, batch with resume, and bad inputs."""
+import csv
+import io
 import json
 import shutil
 
@@ -176,6 +178,9 @@ def test_batch_registers_three_cameras_once_and_resumes(scene, tmp_path):
     assert r.exit_code == 1, r.output  # cam-c has no image
     rows = (out / "summary.csv").read_text().splitlines()
     assert len(rows) == 4 and "cam-c,bad input" in rows[3] and "missing.png: no such file" in rows[3]
+    table = {row["name"]: row for row in csv.DictReader(io.StringIO("\n".join(rows)))}
+    # the given pose is the truth: its view stands out from the photo shifted 12 px (RegisterOptions' margin 0.05)
+    assert float(table["cam-b"]["similarity_margin"]) > 0.05 and table["cam-c"]["similarity_margin"] == ""
     a, b = (json.loads((out / n / "result.json").read_text()) for n in ("cam-a", "cam-b"))
     assert a["success"] and b["success"]
     truth = read_pose(scene / "gt.json")
