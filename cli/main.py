@@ -119,7 +119,7 @@ def demo(out: str, device: str | None) -> None:
 
 
 def register_options(crop_radius: float, matcher: str, up: str, no_refine: bool, seed: int, refine_method: str,
-                     edges: str, edge_model: str | None):
+                     edges: str, edge_model: str | None, min_margin: float):
     from roadreg.initial import InitialGuessOptions
     from roadreg.pipeline import RegisterOptions
     from roadreg.refine import RefineOptions
@@ -127,13 +127,14 @@ def register_options(crop_radius: float, matcher: str, up: str, no_refine: bool,
     return RegisterOptions(crop_radius_m=crop_radius if crop_radius > 0 else None,
                            initial=InitialGuessOptions(matcher=matcher, up=up, seed=seed),
                            refine=RefineOptions(method=refine_method, edges=edges, edge_model=edge_model, seed=seed),
-                           do_refine=not no_refine)
+                           do_refine=not no_refine, min_similarity_margin=min_margin)
 
 
 def registration_options(f):
     """Options shared by register and batch."""
     from roadreg.edges import EDGE_METHODS
     from roadreg.match import MATCHERS
+    from roadreg.pipeline import RegisterOptions
     from roadreg.refine import REFINE_METHODS, RefineOptions
 
     for opt in reversed([
@@ -153,6 +154,9 @@ def registration_options(f):
                      help="ONNX edge network for --edges onnx: image (1,3,H,W) RGB 0-255 -> edge (1,1,H,W) in [0,1]."),
         click.option("--seed", default=0, show_default=True, type=int,
                      help="Seed of the random sample subsets and robust fits: same seed, same result."),
+        click.option("--min-margin", type=float, default=RegisterOptions.min_similarity_margin, show_default=True,
+                     help="Clouds with colour or intensity: refuse a pose whose view's local NCC with the photo is "
+                     "not this much above the photo shifted 12 px (-2: never refuse)."),
         device_option,
     ]):
         f = opt(f)
@@ -168,18 +172,19 @@ def registration_options(f):
 @click.option("--out", required=True, type=click.Path(file_okay=False), help="Output folder.")
 @registration_options
 def register(image, cloud, camera, position, init_pose, out, crop_radius, matcher, up, no_refine, refine_method, edges,
-             edge_model, seed, device) -> None:
+             edge_model, seed, min_margin, device) -> None:
     """Find the camera's pose in the cloud: DIR/result.json, overlay.png, compare.png. Exit 1 if not registered."""
     from roadreg.pipeline import parse_position, register_files
 
     pos = parse_position(position) if position is not None else None
-    opts = register_options(crop_radius, matcher, up, no_refine, seed, refine_method, edges, edge_model)
+    opts = register_options(crop_radius, matcher, up, no_refine, seed, refine_method, edges, edge_model, min_margin)
     run = register_files(image, cloud, camera, pos, out, opts, device, init_pose)
     r = run.result
     if r["success"]:
         c = r["camera_centre"]
         q = r["quality"]
-        click.echo(f"registered ({q['stage']} pose, local NCC {q['similarity']:.3f}): camera centre "
+        margin = f", {q['similarity_margin']:+.3f} over the photo shifted" if "similarity_margin" in q else ""
+        click.echo(f"registered ({q['stage']} pose, local NCC {q['similarity']:.3f}{margin}): camera centre "
                    f"{c[0]:.3f}, {c[1]:.3f}, {c[2]:.3f} in {r['timings_s']['total']:.1f} s")
         if q.get("note"):
             click.echo(f"note: {q['note']}")
@@ -195,13 +200,14 @@ def register(image, cloud, camera, position, init_pose, out, crop_radius, matche
 @click.option("--force", is_flag=True, help="Register again cameras that have a result for the same inputs.")
 @registration_options
 def batch(manifest, out, force, crop_radius, matcher, up, no_refine, refine_method, edges, edge_model, seed,
-          device) -> None:
+          min_margin, device) -> None:
     """Register every camera of MANIFEST against its one cloud (read once); resumable. Exit 1 if any failed."""
     from roadreg.pipeline import read_manifest, run_batch
 
     n = len(read_manifest(manifest).jobs)
     with click.progressbar(length=n, label="registering", file=sys.stderr) as bar:
-        opts = register_options(crop_radius, matcher, up, no_refine, seed, refine_method, edges, edge_model)
+        opts = register_options(crop_radius, matcher, up, no_refine, seed, refine_method, edges, edge_model,
+                                min_margin)
         rows = run_batch(manifest, out, opts, device, force, on_camera=lambda name, status: bar.update(1))
     width = max(len(r["name"]) for r in rows)
     for r in rows:

@@ -308,6 +308,9 @@ def test_pooled_views_that_fail_refuse_the_initial_pose(scene, monkeypatch):
             assert away in out.note
         elif kind == "settled":
             assert out.stage == "refine" and out.pose is settled and out.quality()["refine_rounds"] == 2
+            # a geometry-only cloud: its pose is verified by the pooled views' PnP, not by the margin (which this
+            # flat photo would fail)
+            assert out.similarity_margin is None and "similarity_margin" not in out.quality()
         else:
             assert out.pose is None and out.reason == reason
             assert out.initial is not None and out.refinement is outcomes[kind]
@@ -390,3 +393,19 @@ def test_a_pose_whose_view_does_not_stand_out_is_refused(scene, monkeypatch):
     untested = register(renderer, camera, np.ascontiguousarray(photo[::-1]), truth.centre_world,
                         RegisterOptions(do_refine=False, min_similarity_margin=None))
     assert untested.success and untested.similarity_margin is None and "similarity_margin" not in untested.quality()
+
+
+def test_the_cli_refuses_a_pose_below_the_margin_asked_for(scene, tmp_path):
+    """register --min-margin: the true pose, given and not refined, stands out by its margin; asked for more than
+    that, registration claims no pose, says why and exits 1; -2 never refuses."""
+    args = ["register", "--image", scene / "image.png", "--cloud", scene / "cloud.laz", "--camera",
+            scene / "camera.json", "--init-pose", scene / "gt.json", "--no-refine", "--device", "cpu"]
+    r = invoke(*args, "--out", tmp_path / "a")
+    assert r.exit_code == 0 and "over the photo shifted" in r.output, r.output
+    margin = json.loads((tmp_path / "a" / "result.json").read_text())["quality"]["similarity_margin"]
+    assert margin > 0.05
+    r = invoke(*args, "--out", tmp_path / "b", "--min-margin", margin + 0.01)
+    assert r.exit_code == 1 and "the given pose does not stand out" in r.output, r.output
+    refused = json.loads((tmp_path / "b" / "result.json").read_text())
+    assert not refused["success"] and refused.get("T_cam_from_world") is None
+    assert refused["quality"]["similarity_margin"] == margin
