@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import json
 import logging
+import math
 import sys
 
 import click
@@ -16,13 +17,17 @@ EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 
 
 class RoadregGroup(click.Group):
-    """Turns RoadregError into one line on stderr and exit status 2 (no traceback)."""
+    """Turns RoadregError and usage errors into one line on stderr and exit status 2 (no traceback)."""
 
     def invoke(self, ctx: click.Context):
         try:
             return super().invoke(ctx)
         except RoadregError as exc:
             click.echo(f"roadreg: error: {exc}", err=True)
+            ctx.exit(EXIT_BAD_INPUT)
+        except click.UsageError as exc:
+            command = exc.ctx.command_path if exc.ctx is not None else ctx.command_path
+            click.echo(f"roadreg: error: {exc.format_message()} (see {command} --help)", err=True)
             ctx.exit(EXIT_BAD_INPUT)
 
 
@@ -124,7 +129,7 @@ def register_options(crop_radius: float, matcher: str, up: str, no_refine: bool,
     from roadreg.pipeline import RegisterOptions
     from roadreg.refine import RefineOptions
 
-    return RegisterOptions(crop_radius_m=crop_radius if crop_radius > 0 else None,
+    return RegisterOptions(crop_radius_m=None if crop_radius == 0 else crop_radius,
                            initial=InitialGuessOptions(matcher=matcher, up=up, seed=seed),
                            refine=RefineOptions(method=refine_method, edges=edges, edge_model=edge_model, seed=seed),
                            do_refine=not no_refine, min_similarity_margin=min_margin)
@@ -245,7 +250,8 @@ def evaluate(result, gt, scene, as_json, device) -> None:
 @click.option("--cloud", required=True, type=click.Path(dir_okay=False), help="Point cloud file.")
 @click.option("--camera", required=True, type=click.Path(dir_okay=False), help="Intrinsics.")
 @click.option("--pixel", "pixels", required=True, multiple=True, metavar="U,V", help="Pixel (repeat for more).")
-@click.option("--crop-radius", type=float, default=300.0, show_default=True, help="Read the cloud within this of the camera.")
+@click.option("--crop-radius", type=float, default=300.0, show_default=True,
+              help="Read the cloud within this many m of the camera (0: all of it).")
 @click.option("--json", "as_json", is_flag=True, help="Print JSON lines.")
 @device_option
 def locate(result, cloud, camera, pixels, crop_radius, as_json, device) -> None:
@@ -257,8 +263,7 @@ def locate(result, cloud, camera, pixels, crop_radius, as_json, device) -> None:
     uv = [parse_pixel(p) for p in pixels]
     pose = read_pose(result)
     cam = read_camera(camera)
-    data = read_cloud(cloud, crop_centre_world=tuple(pose.centre_world), crop_radius=crop_radius) if crop_radius > 0 \
-        else read_cloud(cloud)
+    data = read_cloud(cloud, crop_centre_world=tuple(pose.centre_world), crop_radius=None if crop_radius == 0 else crop_radius)
     for loc in locate_pixels(Renderer(data, device=device), cam, pose, uv):
         if as_json:
             click.echo(json.dumps({"pixel": list(loc.pixel), "xyz_world": None if loc.xyz_world is None else loc.xyz_world.tolist(),
@@ -275,7 +280,9 @@ def parse_pixel(text: str) -> tuple[float, float]:
     try:
         u, v = (float(t) for t in text.split(","))
     except ValueError:
-        raise click.BadParameter(f"expected U,V, got {text!r}", param_hint="--pixel") from None
+        u = v = float("nan")
+    if not (math.isfinite(u) and math.isfinite(v)):
+        raise click.BadParameter(f"expected two finite numbers U,V, got {text!r}", param_hint="--pixel")
     return u, v
 
 

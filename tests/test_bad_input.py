@@ -89,10 +89,11 @@ def test_las_with_no_points(tmp_path, point_format):
         read_cloud(tmp_path / "e.las")
 
 
-def test_all_nan_is_an_error_not_an_empty_cloud(tmp_path):
+def test_all_nan_is_an_error_not_an_empty_cloud(tmp_path, caplog):
     np.full((10, 4), np.nan, "<f4").tofile(tmp_path / "n.bin")
     with pytest.raises(InputError, match=r"no usable points \(10 read, 10 non-finite\)"):
         read_cloud(tmp_path / "n.bin")
+    assert not caplog.records  # the error is the one line: no warning about the dropped points before it
 
 
 def test_ply_without_xyz(tmp_path):

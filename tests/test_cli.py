@@ -55,6 +55,18 @@ def test_usage_error_is_exit_2():
     assert CliRunner().invoke(cli, ["nonsense"]).exit_code == 2
 
 
+@pytest.mark.parametrize("args, message", [
+    (["nonsense"], "No such command 'nonsense'. (see roadreg --help)"),
+    (["info", "."], "Invalid value for 'CLOUD': File '.' is a directory. (see roadreg info --help)"),
+    (["render", "--cloud", "c.laz"], "Missing option '--camera'. (see roadreg render --help)"),
+])
+def test_usage_errors_are_one_line_naming_the_option(args, message):
+    r = subprocess.run([sys.executable, "-m", "roadreg.cli", *args], capture_output=True, text=True)
+    assert r.returncode == 2
+    lines = [line for line in r.stderr.splitlines() if "Warp CUDA warning" not in line]
+    assert lines == [f"roadreg: error: {message}"]
+
+
 def test_info_on_real_clouds(realdata):
     import json as _json
 
@@ -122,12 +134,12 @@ def test_synth_bad_options_exit_2(tmp_path, args, message):
     assert message in result.output
 
 
-@pytest.mark.parametrize("pixel", ["640;360", "640", "u,v"])
+@pytest.mark.parametrize("pixel", ["640;360", "640", "u,v", "nan,3", "10,inf"])
 def test_locate_names_a_bad_pixel_before_reading_anything(tmp_path, pixel):
     r = CliRunner().invoke(cli, ["locate", "--result", str(tmp_path / "result.json"), "--cloud", str(tmp_path / "c.laz"),
                                  "--camera", str(tmp_path / "camera.json"), "--pixel", "10,20", "--pixel", pixel])
     assert r.exit_code == 2
-    assert f"expected U,V, got '{pixel}'" in r.output
+    assert f"expected two finite numbers U,V, got '{pixel}'" in r.output
 
 
 def test_register_names_a_bad_edge_model_before_reading_anything(tmp_path):
@@ -141,6 +153,20 @@ def test_register_names_a_bad_edge_model_before_reading_anything(tmp_path):
     junk.write_bytes(b"not a model")
     r = CliRunner().invoke(cli, base + ["--edge-model", str(junk)])
     assert r.exit_code == 2 and "boundaries.onnx: not a loadable ONNX model" in r.output
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("option, message", [
+    (["--crop-radius", "-1"], "crop radius must be a positive number of metres (or none), got -1.0"),
+    (["--crop-radius", "nan"], "crop radius must be a positive number of metres (or none), got nan"),
+    (["--min-margin", "nan"], "the similarity margin must be a finite number (or none), got nan"),
+    (["--edge-model", "hed.onnx"], "edge_model hed.onnx is read only by the onnx edge extractor, not 'canny'"),
+])
+def test_register_names_a_bad_option_before_reading_anything(tmp_path, option, message):
+    r = CliRunner().invoke(cli, ["register", "--image", "missing.png", "--cloud", "missing.laz", "--camera",
+                                 "missing.json", "--position", "1,2,3", "--out", str(tmp_path / "out"), *option])
+    assert r.exit_code == 2
+    assert r.output.strip() == f"roadreg: error: {message}"  # not the missing inputs: nothing was read
     assert not (tmp_path / "out").exists()
 
 

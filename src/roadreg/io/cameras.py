@@ -43,8 +43,11 @@ def _from_json(path: Path) -> Camera:
     missing = [k for k in ("width", "height", "K") if k not in d]
     if missing:
         raise CameraError(f"camera.json lacks {', '.join(missing)}", path)
+    size = (d["width"], d["height"])
+    if not all(isinstance(v, (int, float)) and not isinstance(v, bool) and float(v).is_integer() for v in size):
+        raise CameraError(f"width and height must be whole numbers of pixels, got {size[0]!r} x {size[1]!r}", path)
     try:
-        return Camera(int(d["width"]), int(d["height"]), np.array(d["K"], dtype=np.float64),
+        return Camera(int(size[0]), int(size[1]), np.array(d["K"], dtype=np.float64),
                       np.array(d.get("dist") or [], dtype=np.float64), d.get("model", "pinhole"))
     except (TypeError, ValueError) as exc:
         raise CameraError(f"bad value in camera.json ({exc})", path) from exc

@@ -75,12 +75,12 @@ def finish_cloud(
     xyz = xyz[keep]
     rgb = None if rgb is None else np.asarray(rgb)[keep]
     intensity = None if intensity is None else np.asarray(intensity, dtype=np.float32)[keep]
-    if n_dropped:
-        log.warning("%s: dropped %d points with NaN/inf coordinates or intensity", path, n_dropped)
     if xyz.shape[0] == 0:
         if crop is not None and total > n_dropped:
             raise empty_crop_error(path, crop, total)
         raise InputError(f"cloud has no usable points ({total} read, {n_dropped} non-finite)", path)
+    if n_dropped:
+        log.warning("%s: dropped %d points with NaN/inf coordinates or intensity", path, n_dropped)
     if origin is None:
         origin = np.round(np.asarray(crop.centre_world, dtype=np.float64)) if crop is not None else default_origin(xyz)
     cloud = PointCloud.from_world(xyz, rgb, intensity, origin=origin, source=str(path))

@@ -50,6 +50,12 @@ class RegisterOptions:
     similarity_shift_px: int = 12
 
     def __post_init__(self) -> None:
+        if self.crop_radius_m is not None and not (np.isfinite(self.crop_radius_m) and self.crop_radius_m > 0):
+            raise InputError(f"crop radius must be a positive number of metres (or none), got {self.crop_radius_m}")
+        if self.min_similarity_margin is not None and not np.isfinite(self.min_similarity_margin):
+            raise InputError(f"the similarity margin must be a finite number (or none), got {self.min_similarity_margin}")
+        if self.similarity_shift_px < 1:
+            raise InputError(f"similarity_shift_px must be >= 1, got {self.similarity_shift_px}")
         if self.shaded_method is not None and self.shaded_method not in REFINE_METHODS:
             raise InputError(f"unknown shaded_method {self.shaded_method!r}; expected None or one of "
                              f"{', '.join(REFINE_METHODS)}")
