@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from roadreg.errors import FormatError, InputError
-from roadreg.io.images import read_image, to_gray_float, write_image
+from roadreg.io.images import full_scale, read_image, to_gray_float, write_image
 
 
 def test_write_then_read_keeps_8_and_16_bit_images(tmp_path, rng):
@@ -46,3 +46,14 @@ def test_to_gray_float_weighs_colour_as_luma():
     blue[..., 0], green[..., 1], red[..., 2] = 255, 255, 255
     # ITU-R BT.601 weights of OpenCV's BGR -> gray: 0.114 B, 0.587 G, 0.299 R
     assert [round(float(to_gray_float(c)[0, 0]), 2) for c in (blue, green, red)] == [0.11, 0.59, 0.3]
+
+
+def test_full_scale_raises_only_a_dim_white_point(rng):
+    photo = rng.uniform(0.0, 1.0, (60, 80)).astype(np.float32)
+    assert full_scale(photo) is not None and np.array_equal(full_scale(photo), photo)
+    assert np.array_equal(full_scale(photo * 0.6), photo * 0.6)  # white point 0.6: left as it is
+    twelve_bits = np.round(photo * 4095) / 65535
+    out = full_scale(twelve_bits)
+    assert np.percentile(out, 99.9) == pytest.approx(1.0, abs=1e-6)
+    np.testing.assert_allclose(out, np.minimum(photo / np.percentile(photo, 99.9), 1.0), atol=2 / 4095)
+    assert np.array_equal(full_scale(np.zeros((4, 4), np.float32)), np.zeros((4, 4)))  # black stays black

@@ -164,6 +164,25 @@ def test_init_pose_refines_from_a_given_pose(scene, tmp_path):
         assert refined.rotation_error_deg(gt) < start.rotation_error_deg(gt) + 0.05
 
 
+def test_a_12_bit_photo_in_a_16_bit_file_refines_as_well_as_the_8_bit_one(scene, tmp_path):
+    """Its values fill 1/16 of the range; read as they are, the local normalisations' contrast floors flattened
+    them and the photometric refinement left its basin (stop 34)."""
+    from roadreg.io import write_pose
+
+    gt = read_pose(scene / "gt.json")
+    start = gt.perturbed(np.array([0.05, -0.04, 0.03, 0.004, -0.006, 0.003]))  # about 0.45 deg and 0.07 m
+    write_pose(tmp_path / "start.json", start)
+    photo = cv2.imread(str(scene / "image.png"), cv2.IMREAD_UNCHANGED)
+    cv2.imwrite(str(tmp_path / "photo12.png"), photo.astype(np.uint16) * 16)
+    out = tmp_path / "reg"
+    r = invoke("register", "--image", tmp_path / "photo12.png", "--cloud", scene / "cloud.laz", "--camera",
+               scene / "camera.json", "--init-pose", tmp_path / "start.json", "--out", out, "--device", "cpu")
+    assert r.exit_code == 0, r.output
+    assert json.loads((out / "result.json").read_text())["quality"]["stage"] == "refine"
+    e = pose_errors(read_pose(out / "result.json"), gt)
+    assert e["rotation_deg"] < 0.05 and e["centre_m"] < 0.02  # 0.011 deg / 0.004 m; the 8-bit photo's 0.007 / 0.003
+
+
 def test_batch_registers_three_cameras_once_and_resumes(scene, tmp_path):
     pos = [float(v) for v in position_arg(scene).split(",")]
     shutil.copy(scene / "image.png", tmp_path / "a.png")

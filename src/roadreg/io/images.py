@@ -50,3 +50,16 @@ def to_gray_float(image: np.ndarray) -> np.ndarray:
     if image.dtype == np.uint16:
         return image.astype(np.float32) / 65535.0
     return np.clip(image.astype(np.float32), 0.0, 1.0)
+
+
+def full_scale(gray: np.ndarray, white_pct: float = 99.9, dim: float = 0.5) -> np.ndarray:
+    """(H, W) float32 gray in [0, 1] with its white point (the white_pct percentile) raised to 1 when it lies below
+    `dim`: 12-bit data in a 16-bit file, or a frame exposed far too dark. Brighter photos come back unchanged.
+
+    The contrast floors of the local normalisations are absolute: a 12-bit photo read over 16 bits drove the
+    photometric refinement of a synthetic scene off its basin (benchmarks/RESULTS.md, stop 34)."""
+    gray = np.asarray(gray, np.float32)
+    white = float(np.percentile(gray, white_pct)) if gray.size else 1.0
+    if white >= dim or white <= 0.0:
+        return gray
+    return np.clip(gray / white, 0.0, 1.0)

@@ -19,6 +19,7 @@ import numpy as np
 from roadreg.camera import Camera
 from roadreg.errors import InputError
 from roadreg.initial import InitialGuess, InitialGuessOptions, initial_guess
+from roadreg.io.images import full_scale
 from roadreg.pose import Pose
 from roadreg.refine import REFINE_METHODS, Refinement, RefineOptions, refine
 from roadreg.render import Renderer
@@ -129,6 +130,7 @@ def register(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, positio
     t0 = time.perf_counter()
     timings: dict[str, float] = {}
     guess = None
+    photo_gray = full_scale(photo_gray)
     if init_pose is None:
         guess = initial_guess(renderer, camera, photo_gray, np.asarray(position_world, np.float64), opts.initial)
         timings["initial_guess"] = time.perf_counter() - t0
