@@ -41,6 +41,15 @@ def test_to_gray_float(image, expected):
     assert np.allclose(out, expected, atol=1.0 / 255)
 
 
+def test_float_images_over_0_255_keep_their_contrast():
+    ramp = np.linspace(0, 255, 1000, dtype=np.float32).reshape(20, 50)
+    np.testing.assert_allclose(to_gray_float(ramp), np.minimum(ramp / np.percentile(ramp, 99.9), 1), atol=1e-6)
+    assert to_gray_float(ramp).max() == 1.0
+    with_nan = np.full((2, 2), 0.5, np.float32)
+    with_nan[0, 0] = np.nan
+    assert to_gray_float(with_nan).tolist() == [[0.0, 0.5], [0.5, 0.5]]
+
+
 def test_to_gray_float_weighs_colour_as_luma():
     blue, green, red = (np.zeros((1, 1, 3), np.uint8) for _ in range(3))
     blue[..., 0], green[..., 1], red[..., 2] = 255, 255, 255

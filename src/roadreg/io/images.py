@@ -42,14 +42,19 @@ def write_image(path: str | Path, image: np.ndarray) -> None:
 
 
 def to_gray_float(image: np.ndarray) -> np.ndarray:
-    """(H, W) float32 in [0, 1] from a uint8/uint16/float image, gray or BGR(A)."""
+    """(H, W) float32 in [0, 1] from a uint8/uint16/float image, gray or BGR(A). Floats are read as [0, 1] unless
+    their white point (99.9th percentile) lies above 1; non-finite values become 0."""
     if image.ndim == 3:
         image = cv2.cvtColor(image, cv2.COLOR_BGRA2GRAY if image.shape[2] == 4 else cv2.COLOR_BGR2GRAY)
     if image.dtype == np.uint8:
         return image.astype(np.float32) / 255.0
     if image.dtype == np.uint16:
         return image.astype(np.float32) / 65535.0
-    return np.clip(image.astype(np.float32), 0.0, 1.0)
+    gray = np.nan_to_num(image.astype(np.float32), nan=0.0, posinf=0.0, neginf=0.0)
+    white = float(np.percentile(gray, 99.9)) if gray.size else 1.0
+    if white > 1.0:  # a float image over 0-255, or a high dynamic range: its white point is taken as 1
+        gray = gray / white
+    return np.clip(gray, 0.0, 1.0)
 
 
 def full_scale(gray: np.ndarray, white_pct: float = 99.9, dim: float = 0.5) -> np.ndarray:
