@@ -10,6 +10,7 @@ import pytest
 from click.testing import CliRunner
 
 from roadreg.cli.main import cli
+from roadreg.cloud import PointCloud
 from roadreg.errors import InputError
 from roadreg.evaluate import pose_errors
 from roadreg.io import read_camera, read_cloud, read_pose
@@ -144,6 +145,20 @@ def test_bad_inputs_exit_2_and_write_nothing(scene, tmp_path):
         assert message in r.output and "Traceback" not in r.output
         assert len(r.output.strip().splitlines()) == 1
     assert not out.exists()
+
+
+@pytest.mark.parametrize("photo_shape, position, message", [
+    ((100, 100), [0.0, 0.0, 0.0], "image is 100x100 but the camera file says 960x540"),
+    ((540, 960, 3), None, r"needs a rough position \(3 finite numbers, world frame\) or an initial pose, got nan"),
+    ((540, 960), [1.0, 2.0], r"got \[1.0, 2.0\]"),
+    ((540, 960), [1.0, np.inf, 2.0], r"got \[1.0, inf, 2.0\]"),
+])
+def test_register_names_a_bad_photo_or_position_before_any_work(scene, photo_shape, position, message):
+    from roadreg.pipeline import register
+
+    renderer = Renderer(PointCloud.from_world(np.random.default_rng(0).uniform(0, 10, (1000, 3))), device="cpu")
+    with pytest.raises(InputError, match=message):
+        register(renderer, read_camera(scene / "camera.json"), np.zeros(photo_shape, np.uint8), position)
 
 
 def test_init_pose_refines_from_a_given_pose(scene, tmp_path):

@@ -13,7 +13,6 @@ from roadreg.cloud import PointCloud
 from roadreg.errors import InputError
 from roadreg.io import read_camera, read_cloud, read_image, read_pose
 from roadreg.io.atomic import check_writable_dir
-from roadreg.io.images import to_gray_float
 from roadreg.pipeline.outputs import result_dict, write_images, write_result
 from roadreg.pipeline.register import RegisterOptions, Registration, register
 from roadreg.pose import Pose
@@ -52,7 +51,7 @@ def register_loaded(renderer: Renderer, camera: Camera, photo: np.ndarray, posit
                     load_s: float = 0.0) -> RegisterRun:
     """Register a loaded photo and write out_dir/result.json, overlay.png and compare.png (atomically)."""
     t0 = time.perf_counter()
-    reg = register(renderer, camera, to_gray_float(photo), position, options, init_pose)
+    reg = register(renderer, camera, photo, position, options, init_pose)
     paths = write_images(out_dir, renderer, camera, photo, reg)
     timings = {"load": load_s, **{k: v for k, v in reg.timings_s.items() if k != "register"},
                "total": load_s + time.perf_counter() - t0}

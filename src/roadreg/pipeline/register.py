@@ -19,7 +19,7 @@ import numpy as np
 from roadreg.camera import Camera
 from roadreg.errors import InputError
 from roadreg.initial import InitialGuess, InitialGuessOptions, initial_guess
-from roadreg.io.images import full_scale
+from roadreg.io.images import full_scale, to_gray_float
 from roadreg.pose import Pose
 from roadreg.refine import REFINE_METHODS, Refinement, RefineOptions, refine
 from roadreg.render import Renderer
@@ -124,15 +124,21 @@ class _SimilarityCheck:
 
 def register(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, position_world: np.ndarray | None,
              options: RegisterOptions | None = None, init_pose: Pose | None = None) -> Registration:
-    """The camera's pose (T_cam_from_world) from its photo (H, W) float gray in [0, 1] and a rough position
-    in the world frame, or refined from init_pose when one is given (the position is then not needed)."""
+    """The camera's pose (T_cam_from_world) from its photo (H, W) float gray in [0, 1] (uint8, uint16 and BGR are
+    converted) and a rough position (3,) in the world frame, or refined from init_pose when one is given (the
+    position is then not needed)."""
     opts = options or RegisterOptions()
     t0 = time.perf_counter()
     timings: dict[str, float] = {}
     guess = None
-    photo_gray = full_scale(photo_gray)
+    photo_gray = full_scale(to_gray_float(np.asarray(photo_gray)))
+    camera.check_image(photo_gray.shape)
     if init_pose is None:
-        guess = initial_guess(renderer, camera, photo_gray, np.asarray(position_world, np.float64), opts.initial)
+        position_world = np.asarray(position_world if position_world is not None else np.nan, np.float64)
+        if position_world.shape != (3,) or not np.isfinite(position_world).all():
+            raise InputError(f"registration needs a rough position (3 finite numbers, world frame) or an initial "
+                             f"pose, got {position_world.tolist()}")
+        guess = initial_guess(renderer, camera, photo_gray, position_world, opts.initial)
         timings["initial_guess"] = time.perf_counter() - t0
         if not guess.success:
             return Registration(False, f"initial guess failed: {guess.reason}", None, initial=guess, timings_s=timings)
