@@ -22,7 +22,7 @@ def test_version_and_help():
 def test_info_prints_statistics(tmp_path, rng):
     xyz = np.array([692571.93, 5339110.80, 10.0]) + np.concatenate(
         [rng.uniform(0, 10, size=(1000, 2)), np.zeros((1000, 1))], axis=1)
-    write_cloud(tmp_path / "c.laz", PointCloud.from_world(xyz, rgb=np.full((1000, 3), 9, np.uint8)))
+    write_cloud(tmp_path / "c.laz", PointCloud.from_world(xyz, rgb=rng.integers(0, 256, (1000, 3), dtype=np.uint8)))
     r = CliRunner().invoke(cli, ["info", str(tmp_path / "c.laz")])
     assert r.exit_code == 0, r.output
     assert "points:     1000" in r.output and "x y z rgb" in r.output and "692571.9" in r.output

@@ -165,3 +165,20 @@ def test_crop_while_reading(tmp_path, cloud):
     expected = np.linalg.norm(cloud.xyz_world - centre, axis=1) <= 100.0
     assert len(part) == int(expected.sum())
     assert np.allclose(part.origin, np.round(centre))
+
+
+@pytest.mark.parametrize("name", ["c.laz", "c.ply", "c.npz"])
+def test_a_field_that_is_the_same_for_every_point_is_dropped(tmp_path, rng, name, caplog):
+    """Black RGB or one intensity carries no appearance: rendered, it would be a flat view that matches nothing."""
+    xyz = rng.uniform(0, 10, (200, 3))
+    write_cloud(tmp_path / name, PointCloud.from_world(xyz, rgb=np.zeros((200, 3), np.uint8),
+                                                       intensity=np.full(200, 7.0, np.float32)))
+    back = read_cloud(tmp_path / name)
+    assert back.rgb is None and back.intensity is None
+    assert "every point has the same colour [0, 0, 0]" in caplog.text
+    assert "every point has the same intensity 7.0" in caplog.text
+    rgb = np.zeros((200, 3), np.uint8)
+    rgb[0] = 1  # one point differs: the field is kept
+    write_cloud(tmp_path / name, PointCloud.from_world(xyz, rgb=rgb, intensity=np.arange(200, dtype=np.float32)))
+    back = read_cloud(tmp_path / name)
+    assert back.rgb is not None and back.intensity is not None

@@ -42,6 +42,16 @@ class Crop:
         return np.einsum("ij,ij->i", d, d) <= self.radius * self.radius
 
 
+def _constant(values: np.ndarray | None, path: str | Path, name: str) -> bool:
+    """True (and a warning) when every point has the same value: such a field (black RGB written by a tool that had
+    no colour, say) would render a flat view, so the cloud is treated as geometry only."""
+    if values is None or len(values) < 2 or not np.all(values == values[:1]):
+        return False
+    log.warning("%s: every point has the same %s %s; rendering from geometry instead", path, name,
+                np.asarray(values[0]).tolist())
+    return True
+
+
 def read_exact(f: BinaryIO, n: int, path: str | Path, what: str) -> bytes:
     """Read exactly n bytes or raise FormatError naming the file and the shortfall."""
     data = f.read(n)
@@ -81,6 +91,8 @@ def finish_cloud(
         raise InputError(f"cloud has no usable points ({total} read, {n_dropped} non-finite)", path)
     if n_dropped:
         log.warning("%s: dropped %d points with NaN/inf coordinates or intensity", path, n_dropped)
+    rgb, intensity = (None if _constant(values, path, name) else values
+                      for values, name in ((rgb, "colour"), (intensity, "intensity")))
     if origin is None:
         origin = np.round(np.asarray(crop.centre_world, dtype=np.float64)) if crop is not None else default_origin(xyz)
     cloud = PointCloud.from_world(xyz, rgb, intensity, origin=origin, source=str(path))
