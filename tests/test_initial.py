@@ -17,8 +17,12 @@ from roadreg.synth import SynthOptions, generate_scene
 ORIGIN = np.array([445123.0, 4421456.0, 37.0])
 
 
-def test_pnp_recovers_a_pose_through_outliers_at_utm_coordinates(rng):
-    camera = Camera(1280, 720, [[900.0, 0, 640.2], [0, 901.0, 359.6], [0, 0, 1]], [-0.12, 0.03, 0.0005, -0.0004, 0.0])
+@pytest.mark.parametrize("camera", [
+    Camera(1280, 720, [[900.0, 0, 640.2], [0, 901.0, 359.6], [0, 0, 1]], [-0.12, 0.03, 0.0005, -0.0004, 0.0]),
+    # OpenCV's PnP solvers know no fisheye model: given its k1..k4 as pinhole distortion they missed by 2 deg
+    Camera(1280, 720, [[700.0, 0, 643.2], [0, 701.0, 357.9], [0, 0, 1]], [0.08, -0.02, 0.004, -0.0005], "fisheye"),
+], ids=["pinhole", "fisheye"])
+def test_pnp_recovers_a_pose_through_outliers_at_utm_coordinates(rng, camera):
     truth = Pose.from_heading(ORIGIN + [3.0, -2.0, 8.0], 37.0, 18.0, 0.4)
     # points 5-60 m in front of the camera, seen in the image
     uv = rng.uniform([0, 0], [1280, 720], (300, 2))

@@ -198,6 +198,28 @@ def test_a_12_bit_photo_in_a_16_bit_file_refines_as_well_as_the_8_bit_one(scene,
     assert e["rotation_deg"] < 0.05 and e["centre_m"] < 0.02  # 0.011 deg / 0.004 m; the 8-bit photo's 0.007 / 0.003
 
 
+def test_a_fisheye_camera_registers_from_its_rough_position(scene):
+    """The scene's photo resampled into a fisheye camera at the same pose. The initial guess's PnP once took the
+    fisheye's k1..k4 for pinhole distortion: here it claimed a pose 0.38 deg / 0.21 m off, on the colour photo
+    1.96 deg / 1.37 m (stop 34)."""
+    from roadreg.camera import Camera
+    from roadreg.pipeline import register
+
+    cam, gt = read_camera(scene / "camera.json"), read_pose(scene / "gt.json")
+    f = 0.95 * cam.fx
+    fish = Camera(cam.width, cam.height, [[f, 0, cam.cx + 3.2], [0, f, cam.cy - 2.1], [0, 0, 1]],
+                  [0.08, -0.02, 0.004, -0.0005], "fisheye")
+    uv, _ = cam.project(fish.ray_map().reshape(-1, 3))
+    uv = uv.reshape(cam.height, cam.width, 2).astype(np.float32)
+    photo = cv2.remap(cv2.imread(str(scene / "image.png"), cv2.IMREAD_GRAYSCALE), uv[..., 0], uv[..., 1],
+                      cv2.INTER_LINEAR, borderValue=0)  # a quarter of it lies outside the pinhole photo: black
+    position = json.loads((scene / "scene.json").read_text())["rough_position"]
+    reg = register(Renderer(read_cloud(scene / "cloud.laz"), device="cpu"), fish, photo, position)
+    assert reg.success, reg.reason
+    e = pose_errors(reg.pose, gt)
+    assert e["rotation_deg"] < 0.1 and e["centre_m"] < 0.05  # 0.023 deg / 0.007 m; with the old PnP 0.38 / 0.21
+
+
 def test_batch_registers_three_cameras_once_and_resumes(scene, tmp_path):
     pos = [float(v) for v in position_arg(scene).split(",")]
     shutil.copy(scene / "image.png", tmp_path / "a.png")

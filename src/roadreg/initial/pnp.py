@@ -68,9 +68,10 @@ def solve_pnp(uv_px: np.ndarray, xyz_world: np.ndarray, camera: Camera, origin_w
         return PnPResult(False, f"only {m} matches with a 3D point (PnP needs 6)", None, matches=m)
     obj = np.ascontiguousarray(xyz_world - origin_world)  # metres near zero: well-conditioned
     img = np.ascontiguousarray(uv_px, dtype=np.float64)
-    dist = camera.dist if camera.dist.size else None
+    solver_img, solver_K, dist = _solver_pixels(camera, img)
     found, reason = [], None
-    for run in _each_state(lambda state: _ransac_lm(obj, img, camera, dist, threshold_px, state), runs):
+    for run in _each_state(lambda state: _ransac_lm(obj, img, solver_img, solver_K, dist, camera, threshold_px, state),
+                           runs):
         if isinstance(run, str):
             reason = run
         else:
@@ -79,7 +80,7 @@ def solve_pnp(uv_px: np.ndarray, xyz_world: np.ndarray, camera: Camera, origin_w
         return PnPResult(False, reason, None, matches=m)
     best = max(inl.size for _, inl in found)
     T_cam_from_local = mean_pose([pose for pose, inl in found if inl.size >= CONSENSUS * best]).T_cam_from_world
-    inl, err = _inliers(obj, img, camera, dist, T_cam_from_local, threshold_px)
+    inl, err = _inliers(obj, img, camera, T_cam_from_local, threshold_px)
     if inl.size < 6:
         return PnPResult(False, "the refined pose keeps fewer than 6 inliers", None, matches=m)
     hull = cv2.convexHull(img[inl].astype(np.float32))
@@ -99,10 +100,25 @@ def _each_state(solve: Callable[[int], object], runs: int) -> list:
         return list(pool.map(solve, range(runs)))
 
 
-def _ransac_lm(obj: np.ndarray, img: np.ndarray, camera: Camera, dist: np.ndarray | None, threshold_px: float,
-               state: int) -> tuple[Pose, np.ndarray] | str:
-    """One USAC/MAGSAC run from random state `state`, then Levenberg-Marquardt on its inliers: the pose
-    (T_cam_from_local) and its inliers' indices, or why it failed."""
+def _solver_pixels(camera: Camera, uv_px: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """The pixels, camera matrix and distortion that OpenCV's PnP solvers take for `camera`: its own for a pinhole
+    camera; for a fisheye (whose model those solvers do not know) the pixels undistorted onto the pinhole camera
+    of the same focal lengths and principal point, with no distortion."""
+    if camera.model != "fisheye":
+        return uv_px, camera.K, (camera.dist if camera.dist.size else None)
+    K = np.array([[camera.fx, 0.0, camera.cx], [0.0, camera.fy, camera.cy], [0.0, 0.0, 1.0]])
+    rays = camera.unproject(uv_px)
+    # rays at 84 deg or more off the axis have no useful pinhole pixel; put them far away, where RANSAC drops them
+    z = np.where(rays[:, 2] > 0.1, rays[:, 2], np.nan)
+    xy = np.nan_to_num(rays[:, :2] / z[:, None], nan=1e6)
+    return np.ascontiguousarray(xy * [camera.fx, camera.fy] + [camera.cx, camera.cy]), K, None
+
+
+def _ransac_lm(obj: np.ndarray, img: np.ndarray, solver_img: np.ndarray, solver_K: np.ndarray,
+               dist: np.ndarray | None, camera: Camera, threshold_px: float, state: int) -> tuple[Pose, np.ndarray] | str:
+    """One USAC/MAGSAC run from random state `state` on the solver's pixels (`_solver_pixels`), then
+    Levenberg-Marquardt on its inliers: the pose (T_cam_from_local) and the indices of the points that `camera`
+    projects within the threshold of img, or why it failed."""
     params = cv2.UsacParams()
     params.threshold = float(threshold_px)
     params.confidence = 0.9999
@@ -113,23 +129,22 @@ def _ransac_lm(obj: np.ndarray, img: np.ndarray, camera: Camera, dist: np.ndarra
     params.randomGeneratorState = state
     try:
         # this overload also returns the camera matrix, so it needs a writable copy
-        ok, _, rvec, tvec, inl = cv2.solvePnPRansac(obj, img, camera.K.copy(), dist, params=params)
+        ok, _, rvec, tvec, inl = cv2.solvePnPRansac(obj, solver_img, solver_K.copy(), dist, params=params)
     except cv2.error as exc:
         return f"PnP failed ({str(exc).splitlines()[0][:80]})"
     if not ok or inl is None or len(inl) < 6:
         return "robust PnP found no consistent pose"
     inl = inl.ravel()
-    rvec, tvec = cv2.solvePnPRefineLM(obj[inl], img[inl], camera.K, dist, rvec, tvec)
+    rvec, tvec = cv2.solvePnPRefineLM(obj[inl], solver_img[inl], solver_K, dist, rvec, tvec)
     pose = Pose.from_rvec_tvec(rvec.ravel(), tvec.ravel())
-    return pose, _inliers(obj, img, camera, dist, pose.T_cam_from_world, threshold_px)[0]
+    return pose, _inliers(obj, img, camera, pose.T_cam_from_world, threshold_px)[0]
 
 
-def _inliers(obj: np.ndarray, img: np.ndarray, camera: Camera, dist: np.ndarray | None, T: np.ndarray,
+def _inliers(obj: np.ndarray, img: np.ndarray, camera: Camera, T: np.ndarray,
              threshold_px: float) -> tuple[np.ndarray, np.ndarray]:
     """Indices of the points in front of the camera T (T_cam_from_local) that project within the threshold, and
-    every point's reprojection error (px)."""
-    rvec = cv2.Rodrigues(np.ascontiguousarray(T[:3, :3]))[0]
-    proj, _ = cv2.projectPoints(obj, rvec, np.ascontiguousarray(T[:3, 3]), camera.K, dist)
-    err = np.linalg.norm(proj.reshape(-1, 2) - img, axis=1)
-    in_front = (obj @ T[:3, :3].T + T[:3, 3])[:, 2] > 0
-    return np.flatnonzero((err < threshold_px) & in_front), err
+    every point's reprojection error (px; NaN behind the camera)."""
+    uv, _ = camera.project(obj @ T[:3, :3].T + T[:3, 3])
+    err = np.linalg.norm(uv - img, axis=1)
+    with np.errstate(invalid="ignore"):
+        return np.flatnonzero(err < threshold_px), err
