@@ -189,6 +189,27 @@ def test_options_are_checked():
         InitialGuessOptions(min_inliers=3)
     with pytest.raises(InputError, match="threads"):
         InitialGuessOptions(threads=0)
+    with pytest.raises(InputError, match="yaw_step_fov"):
+        InitialGuessOptions(yaw_step_fov=0.0)
+    with pytest.raises(InputError, match="pitch_span_deg"):
+        InitialGuessOptions(pitch_span_deg=(30.0, 10.0))
+
+
+@pytest.mark.parametrize("width, height, fx, yaws, pitches", [
+    (1280, 720, 770.0, 8, (10.0, 22.0)),  # 79 x 50 deg: the default sweep
+    (1280, 720, 1232.0, 8, (10.0, 22.0)),  # 55 deg, the synthetic suite's narrowest camera
+    (1280, 720, 2300.0, 14, (10.0, 22.0)),  # zoomed to 31 x 18 deg: views 25.7 deg apart, 0.83 of its width
+    (640, 360, 2300.0, 27, (7.75, 15.25, 22.75, 30.25)),  # 16 x 9 deg: pitches 7.5 deg apart over 4-34 deg
+])
+def test_narrow_cameras_get_views_close_enough_to_overlap(width, height, fx, yaws, pitches):
+    from roadreg.initial.search import view_angles
+
+    camera = Camera(width, height, [[fx, 0, width / 2], [0, fx, height / 2], [0, 0, 1]])
+    got_yaws, got_pitches = view_angles(camera, InitialGuessOptions())
+    assert len(got_yaws) == yaws and np.allclose(np.diff(got_yaws), 360.0 / yaws) and got_yaws[0] == 0.0
+    assert np.allclose(got_pitches, pitches)
+    hfov = 2 * np.degrees(np.arctan(width / 2 / fx))
+    assert 360.0 / yaws <= max(45.0, 0.85 * hfov) + 1e-9
 
 
 def test_verification_thresholds_name_what_failed():
@@ -265,7 +286,7 @@ def test_finer_yaws_lie_halfway_around_the_best_supported_views():
     inliers[[2 * 3 + 1, 2 * 7]] = [40, 30]  # yaw 135 (pitch 22) best, then yaw 315 (pitch 10)
     cands = [Candidate(PnPResult(True, None, None, inliers=int(n), spread=0.3, rmse_px=1.0, matches=50), 0.0, "")
              for n in inliers]
-    hyps = _finer(cands, yaws, ORIGIN, np.array([0.0, 0.0, 1.0]), opts)
+    hyps = _finer(cands, yaws, opts.pitches_deg, ORIGIN, np.array([0.0, 0.0, 1.0]), opts)
     got = sorted({round(p.heading(np.array([0.0, 0.0, 1.0]))[0] % 360.0, 3) for p, _ in hyps})
     assert got == [112.5, 157.5, 292.5, 337.5]
     assert len(hyps) == 4 * 2  # every pitch at each new yaw

@@ -212,25 +212,41 @@ def _differs(a: Pose, b: Pose, max_deg: float = 5.0, max_m: float = 2.0) -> bool
     return a.rotation_error_deg(b) > max_deg or a.centre_error_m(b) > max_m
 
 
+def view_angles(camera: Camera, opts: InitialGuessOptions) -> tuple[np.ndarray, tuple[float, ...]]:
+    """The sweep's yaws (deg, over 360) and downward pitches (deg): opts.yaws and opts.pitches_deg, or more where
+    the camera's field of view is too narrow for neighbouring views to overlap, their angles at most
+    opts.yaw_step_fov of it apart (the pitches then spread evenly over opts.pitch_span_deg)."""
+    hfov, vfov = (2.0 * np.degrees(np.arctan(0.5 * side / f)) for side, f in
+                  ((camera.width, camera.fx), (camera.height, camera.fy)))
+    n_yaws = max(opts.yaws, int(np.ceil(360.0 / (opts.yaw_step_fov * hfov) - 1e-9)))
+    low, high = opts.pitch_span_deg
+    n_pitches = int(np.ceil((high - low) / (opts.yaw_step_fov * vfov) - 1e-9))
+    pitches = opts.pitches_deg
+    if n_pitches > len(pitches):
+        step = (high - low) / n_pitches
+        pitches = tuple(float(low + (i + 0.5) * step) for i in range(n_pitches))
+    return np.arange(n_yaws) * 360.0 / n_yaws, pitches
+
+
 def _hypotheses(position: np.ndarray, up: np.ndarray, yaws: np.ndarray, pitches) -> list[tuple[Pose, str]]:
     return [(Pose.from_heading(position, float(y), float(p), 0.0, up), f"yaw {y:.0f} pitch {p:.0f}")
             for y in yaws for p in pitches]
 
 
-def _finer(firsts: list[Candidate], yaws: np.ndarray, position: np.ndarray, up: np.ndarray,
-           opts: InitialGuessOptions) -> list[tuple[Pose, str]]:
+def _finer(firsts: list[Candidate], yaws: np.ndarray, pitches: tuple[float, ...], position: np.ndarray,
+           up: np.ndarray, opts: InitialGuessOptions) -> list[tuple[Pose, str]]:
     """The yaws halfway between the sweep's, on both sides of its best-supported views (by inliers)."""
     half = 180.0 / len(yaws)
     ranked = sorted(range(len(firsts)), key=lambda i: firsts[i].pnp.inliers, reverse=True)
     best_yaws = []
     for i in ranked:
-        yaw = float(yaws[i // len(opts.pitches_deg)])
+        yaw = float(yaws[i // len(pitches)])
         if yaw not in best_yaws:
             best_yaws.append(yaw)
         if len(best_yaws) == opts.candidates:
             break
     new_yaws = sorted({round((y + sign * half) % 360.0, 6) for y in best_yaws for sign in (-1, 1)})
-    return _hypotheses(position, up, np.array(new_yaws), opts.pitches_deg)
+    return _hypotheses(position, up, np.array(new_yaws), pitches)
 
 
 def _score_search(ctx: _Context, position: np.ndarray, up: np.ndarray) -> list[tuple[Pose, str]]:
@@ -263,14 +279,14 @@ def initial_guess(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, po
     threads = opts.threads or min(8, os.cpu_count() or 1)
     with ThreadPoolExecutor(max_workers=threads, thread_name_prefix="roadreg-view") as pool:
         ctx = _Context(renderer, camera, photo_gray, opts, pool)
-        yaws = np.arange(opts.yaws) * 360.0 / opts.yaws
+        yaws, pitches = view_angles(camera, opts)
         strategy = "yaw-sweep"
-        firsts = ctx.evaluate_all(_hypotheses(position, up, yaws, opts.pitches_deg),
+        firsts = ctx.evaluate_all(_hypotheses(position, up, yaws, pitches),
                                   stop=lambda c: _clearly_right(c, position, up, opts))
         result = _choose(ctx, firsts, position, up)
         if not result[0] and opts.finer_yaws:
             strategy = "yaw-sweep+finer"
-            firsts += ctx.evaluate_all(_finer(firsts, yaws, position, up, opts))
+            firsts += ctx.evaluate_all(_finer(firsts, yaws, pitches, position, up, opts))
             result = _choose(ctx, firsts, position, up)
         if not result[0] and opts.score_search:
             strategy = "score-search"
