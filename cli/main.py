@@ -263,7 +263,8 @@ def locate(result, cloud, camera, pixels, crop_radius, as_json, device) -> None:
     uv = [parse_pixel(p) for p in pixels]
     pose = read_pose(result)
     cam = read_camera(camera)
-    data = read_cloud(cloud, crop_centre_world=tuple(pose.centre_world), crop_radius=None if crop_radius == 0 else crop_radius)
+    data = read_cloud(cloud, crop_centre_world=tuple(pose.centre_world),
+                      crop_radius=None if crop_radius == 0 else crop_radius)
     for loc in locate_pixels(Renderer(data, device=device), cam, pose, uv):
         if as_json:
             click.echo(json.dumps({"pixel": list(loc.pixel), "xyz_world": None if loc.xyz_world is None else loc.xyz_world.tolist(),

@@ -108,7 +108,7 @@ def test_kitti_calib(tmp_path):
     ("b.json", '{"width": 10}', "b.json: camera.json lacks height, K"),
     ("c.json", '{"width": 10, "height": 10, "K": [[1,0,0],[0,1,0],[0,0,1]], "dist": [1, 2, 3]}', "c.json: pinhole distortion"),
     ("d.yaml", "foo: 1\n", "d.yaml: no 3x3 camera_matrix"),
-    ("w.json", '{"width": 320.5, "height": 240, "K": [[1,0,0],[0,1,0],[0,0,1]]}', "w.json: width and height must be whole"),
+    ("w.json", '{"width": 320.5, "height": 240, "K": [[1,0,0],[0,1,0],[0,0,1]]}', "w.json: width and height must"),
     ("e.cam", "x", "unknown camera file extension"),
 ])
 def test_bad_camera_files(tmp_path, name, content, match):

@@ -114,8 +114,8 @@ def _solver_pixels(camera: Camera, uv_px: np.ndarray) -> tuple[np.ndarray, np.nd
     return np.ascontiguousarray(xy * [camera.fx, camera.fy] + [camera.cx, camera.cy]), K, None
 
 
-def _ransac_lm(obj: np.ndarray, img: np.ndarray, solver_img: np.ndarray, solver_K: np.ndarray,
-               dist: np.ndarray | None, camera: Camera, threshold_px: float, state: int) -> tuple[Pose, np.ndarray] | str:
+def _ransac_lm(obj: np.ndarray, img: np.ndarray, solver_img: np.ndarray, solver_K: np.ndarray, dist: np.ndarray | None,
+               camera: Camera, threshold_px: float, state: int) -> tuple[Pose, np.ndarray] | str:
     """One USAC/MAGSAC run from random state `state` on the solver's pixels (`_solver_pixels`), then
     Levenberg-Marquardt on its inliers: the pose (T_cam_from_local) and the indices of the points that `camera`
     projects within the threshold of img, or why it failed."""

@@ -54,7 +54,8 @@ class RegisterOptions:
         if self.crop_radius_m is not None and not (np.isfinite(self.crop_radius_m) and self.crop_radius_m > 0):
             raise InputError(f"crop radius must be a positive number of metres (or none), got {self.crop_radius_m}")
         if self.min_similarity_margin is not None and not np.isfinite(self.min_similarity_margin):
-            raise InputError(f"the similarity margin must be a finite number (or none), got {self.min_similarity_margin}")
+            raise InputError(f"the similarity margin must be a finite number (or none), got "
+                             f"{self.min_similarity_margin}")
         if self.similarity_shift_px < 1:
             raise InputError(f"similarity_shift_px must be >= 1, got {self.similarity_shift_px}")
         if self.shaded_method is not None and self.shaded_method not in REFINE_METHODS:

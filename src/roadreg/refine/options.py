@@ -215,7 +215,8 @@ class RefineOptions:
         if self.edges == "onnx" and self.edge_model is None:
             raise InputError("the onnx edge extractor needs edge_model, the path of its ONNX file")
         if self.edges != "onnx" and self.edge_model is not None:
-            raise InputError(f"edge_model {self.edge_model} is read only by the onnx edge extractor, not {self.edges!r}")
+            raise InputError(f"edge_model {self.edge_model} is read only by the onnx edge extractor, "
+                             f"not {self.edges!r}")
         schedules = (("levels", self.levels), ("shaded_levels", self.shaded_levels))
         for name, levels in schedules + tuple(("coarse_starts", c) for c in self.coarse_starts):
             if not levels or any(not (0 < sc <= 1 and r > 0) for sc, r in levels):
