@@ -119,3 +119,33 @@ def test_fit_image_scales_image_and_camera_together():
     small, small_cam = cam.fit_image(image, 960)
     assert small.shape == (540, 960) and small_cam.size == (960, 540)
     assert small_cam.fx == pytest.approx(750.0) and small_cam.cx == pytest.approx(479.5)
+
+
+def test_a_distortion_that_folds_inside_the_image_is_refused(tmp_path):
+    """k3 = -0.02 turns the radial polynomial back at r = 1.5 (r_d = 0.89) while the corners sit at r_d = 1.06:
+    they have no ray, and points from 60 deg off the axis would land on the image. Without k3 it is monotonic."""
+    from roadreg.io import read_camera, write_camera
+
+    K = [[520.0, 0, 480.0], [0, 520.0, 270.0], [0, 0, 1]]
+    Camera(960, 540, K, [-0.35, 0.12, 0.0005, -0.0003, 0.0]).check_invertible()
+    folding = Camera(960, 540, K, [-0.35, 0.12, 0.0005, -0.0003, -0.02])
+    with pytest.raises(CameraError, match=r"fold inside the image: the ray found for pixel \(\d+, \d+\) projects"):
+        folding.check_invertible()
+    write_camera(tmp_path / "cam.json", folding)
+    with pytest.raises(CameraError, match="cam.json: the distortion coefficients fold inside the image"):
+        read_camera(tmp_path / "cam.json")
+
+
+def test_a_wide_fisheye_finds_the_rays_of_its_corners():
+    """The corner's distorted angle is 1.63 rad; OpenCV's fisheye.undistortPoints clamps it at pi/2 and returns a
+    ray that projects 38 px away, which the Newton solve in Camera.unproject does not."""
+    fish = Camera(1920, 1080, [[863.59, 0, 621.67], [0, 863.1, 533.97], [0, 0, 1]], [0.1, 0.01, -0.002, 0.0005],
+                  "fisheye")
+    corner = np.array([[1919.0, 1079.0]])
+    assert np.hypot((1919 - 621.67) / 863.59, (1079 - 533.97) / 863.1) > np.pi / 2
+    uv, ok = fish.project(fish.unproject(corner) * 7.0)
+    assert ok.all() and np.abs(uv - corner).max() < 1e-6
+    xy = cv2.fisheye.undistortPoints(corner.reshape(1, 1, 2), fish.K, fish.fisheye4()).reshape(1, 2)
+    uv_cv, _ = fish.project(np.array([[xy[0, 0], xy[0, 1], 1.0]]))
+    assert np.abs(uv_cv - corner).max() > 10.0
+    fish.check_invertible()

@@ -27,11 +27,11 @@ def test_opencv_filestorage_yaml(tmp_path):
     fs.write("image_width", 1920)
     fs.write("image_height", 1200)
     fs.write("camera_matrix", np.array(K))
-    fs.write("distortion_coefficients", np.array([[-0.3, 0.1, 0.001, 0.002, -0.02]]))
+    fs.write("distortion_coefficients", np.array([[-0.3, 0.1, 0.001, 0.002, 0.004]]))
     fs.release()
     cam = read_camera(path)
     assert cam.size == (1920, 1200)
-    assert np.allclose(cam.K, K) and np.allclose(cam.dist, [-0.3, 0.1, 0.001, 0.002, -0.02])
+    assert np.allclose(cam.K, K) and np.allclose(cam.dist, [-0.3, 0.1, 0.001, 0.002, 0.004])
 
 
 ROS1 = """image_width: 640

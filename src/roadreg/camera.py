@@ -121,6 +121,21 @@ class Camera:
                 f"{where}image is {w}x{h} but the camera file says {self.width}x{self.height}"
             )
 
+    def check_invertible(self, tolerance_px: float = 0.5) -> None:
+        """Raise CameraError unless the distortion brings the ray of every border pixel back onto that pixel. A
+        polynomial that folds inside the image (a calibration's k3 past the radius it was fitted on, say) has no
+        ray for its corners and lays points from outside the view over them."""
+        if not self.is_distorted:
+            return
+        border = self.border_pixels()
+        uv, _ = self.project(self.unproject(border))
+        err = np.nan_to_num(np.linalg.norm(uv - border, axis=1), nan=np.inf)
+        worst = int(np.argmax(err))
+        if err[worst] > tolerance_px:
+            u, v = border[worst]
+            raise CameraError(f"the distortion coefficients fold inside the image: the ray found for pixel ({u:.0f}, "
+                              f"{v:.0f}) projects {err[worst]:.1f} px away from it; check the calibration")
+
     # -------------------------------------------------------------- geometry
     def project(self, xyz_cam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Pixels of camera-frame points.
@@ -151,14 +166,43 @@ class Camera:
         uv[:, 0, 0] -= self.K[0, 1] * (uv[:, 0, 1] - self.cy) / self.fy  # undo skew, which OpenCV ignores
         criteria = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-12)
         if self.model == "fisheye":
-            xy = cv2.fisheye.undistortPoints(uv, self.K, self.fisheye4(), criteria=criteria)
-        elif self.is_distorted:
+            return self._fisheye_rays(uv.reshape(-1, 2))
+        if self.is_distorted:
             xy = cv2.undistortPointsIter(uv, self.K, self.dist, None, None, criteria)
         else:
             xy = cv2.undistortPoints(uv, self.K, None)
         xy = xy.reshape(-1, 2)
         rays = np.concatenate([xy, np.ones((xy.shape[0], 1))], axis=1)
         return rays / np.linalg.norm(rays, axis=1, keepdims=True)
+
+    def _fisheye_rays(self, uv_px: np.ndarray) -> np.ndarray:
+        """Unit rays (N, 3) of a fisheye's pixels (N, 2), skew removed: the angle theta off the axis solved from the
+        distorted angle theta_d = theta (1 + k1 theta^2 + ... + k4 theta^8) by Newton's method. OpenCV's
+        fisheye.undistortPoints clamps theta_d at pi/2, which puts the corners of a wide fisheye on wrong rays."""
+        x = (uv_px[:, 0] - self.cx) / self.fx
+        y = (uv_px[:, 1] - self.cy) / self.fy
+        theta_d = np.hypot(x, y)
+        k1, k2, k3, k4 = self.fisheye4()
+        theta = theta_d.copy()
+        for _ in range(50):
+            t2 = theta * theta
+            residual = theta * (1 + t2 * (k1 + t2 * (k2 + t2 * (k3 + t2 * k4)))) - theta_d
+            slope = 1 + t2 * (3 * k1 + t2 * (5 * k2 + t2 * (7 * k3 + t2 * 9 * k4)))
+            step = residual / np.where(np.abs(slope) > 1e-12, slope, 1e-12)
+            theta -= step
+            if np.all(np.abs(step) < 1e-15):
+                break
+        scale = np.sin(theta) / np.where(theta_d > 1e-12, theta_d, 1.0)
+        scale = np.where(theta_d > 1e-12, scale, 1.0)
+        return np.stack([x * scale, y * scale, np.cos(theta)], axis=1)
+
+    def border_pixels(self) -> np.ndarray:
+        """(2 (W + H), 2) float64 pixel centres (u, v) along the image's four edges."""
+        w, h = self.width, self.height
+        return np.concatenate([
+            np.stack([np.arange(w), np.zeros(w)], 1), np.stack([np.arange(w), np.full(w, h - 1)], 1),
+            np.stack([np.zeros(h), np.arange(h)], 1), np.stack([np.full(h, w - 1), np.arange(h)], 1),
+        ]).astype(np.float64)
 
     def pixel_grid(self) -> np.ndarray:
         """(H, W, 2) float64 pixel-centre coordinates (u, v)."""

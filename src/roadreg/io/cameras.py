@@ -24,13 +24,13 @@ def read_camera(path: str | Path, image_size: tuple[int, int] | None = None) -> 
     if not path.is_file():
         raise InputError("no such file", path)
     suffix = path.suffix.lower()
+    readers = {".json": _from_json, ".yaml": _from_yaml, ".yml": _from_yaml,
+               ".txt": lambda p: read_kitti_calib(p, image_size)}
     try:
-        if suffix == ".json":
-            return _from_json(path)
-        if suffix in (".yaml", ".yml"):
-            return _from_yaml(path)
-        if suffix == ".txt":
-            return read_kitti_calib(path, image_size)
+        if suffix in readers:
+            camera = readers[suffix](path)
+            camera.check_invertible()
+            return camera
     except CameraError as exc:
         if exc.path is None:
             raise CameraError(str(exc), path) from exc

@@ -134,6 +134,7 @@ def register(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, positio
     guess = None
     photo_gray = full_scale(to_gray_float(np.asarray(photo_gray)))
     camera.check_image(photo_gray.shape)
+    camera.check_invertible()
     if init_pose is None:
         position_world = np.asarray(position_world if position_world is not None else np.nan, np.float64)
         if position_world.shape != (3,) or not np.isfinite(position_world).all():

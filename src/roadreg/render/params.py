@@ -11,12 +11,7 @@ def valid_radius2(camera: Camera, margin: float = 1.15) -> float:
 
     Past it a distortion polynomial can fold points from outside the view back inside.
     """
-    w, h = camera.width, camera.height
-    border = np.concatenate([
-        np.stack([np.arange(w), np.zeros(w)], 1), np.stack([np.arange(w), np.full(w, h - 1)], 1),
-        np.stack([np.zeros(h), np.arange(h)], 1), np.stack([np.full(h, w - 1), np.arange(h)], 1),
-    ]).astype(np.float64)
-    rays = camera.unproject(border)
+    rays = camera.unproject(camera.border_pixels())
     r2 = (rays[:, 0] ** 2 + rays[:, 1] ** 2) / np.maximum(rays[:, 2], 1e-9) ** 2
     return float(r2.max() * margin * margin)
 
