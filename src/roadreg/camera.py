@@ -164,10 +164,10 @@ class Camera:
         """Unit rays (N, 3) in the camera frame through pixels uv_px (N, 2)."""
         uv = np.array(uv_px, dtype=np.float64).reshape(-1, 1, 2)
         uv[:, 0, 0] -= self.K[0, 1] * (uv[:, 0, 1] - self.cy) / self.fy  # undo skew, which OpenCV ignores
-        criteria = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-12)
         if self.model == "fisheye":
             return self._fisheye_rays(uv.reshape(-1, 2))
         if self.is_distorted:
+            criteria = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-12)
             xy = cv2.undistortPointsIter(uv, self.K, self.dist, None, None, criteria)
         else:
             xy = cv2.undistortPoints(uv, self.K, None)
