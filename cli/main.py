@@ -124,13 +124,13 @@ def demo(out: str, device: str | None) -> None:
 
 
 def register_options(crop_radius: float, matcher: str, up: str, no_refine: bool, seed: int, refine_method: str,
-                     edges: str, edge_model: str | None, min_margin: float):
+                     edges: str, edge_model: str | None, min_margin: float, view_step: float | None):
     from roadreg.initial import InitialGuessOptions
     from roadreg.pipeline import RegisterOptions
     from roadreg.refine import RefineOptions
 
     return RegisterOptions(crop_radius_m=None if crop_radius == 0 else crop_radius,
-                           initial=InitialGuessOptions(matcher=matcher, up=up, seed=seed),
+                           initial=InitialGuessOptions(matcher=matcher, up=up, seed=seed, view_step_fov=view_step),
                            refine=RefineOptions(method=refine_method, edges=edges, edge_model=edge_model, seed=seed),
                            do_refine=not no_refine, min_similarity_margin=min_margin)
 
@@ -149,6 +149,9 @@ def registration_options(f):
                      help="Photo-to-render matcher of the initial guess."),
         click.option("--up", type=click.Choice(["z", "detect"]), default="z", show_default=True,
                      help="World up axis: +z, or detected from the ground around the position."),
+        click.option("--view-step", type=float, default=None, metavar="F",
+                     help="Zoomed cameras: initial-guess views at most F (e.g. 0.85) of the field of view apart "
+                     "(default: 8 yaws, pitches 10 and 22 deg)."),
         click.option("--no-refine", is_flag=True, help="Stop after the initial guess."),
         click.option("--refine-method", type=click.Choice(REFINE_METHODS), default=RefineOptions.method,
                      show_default=True, help="Refinement of clouds with colour or intensity (geometry-only clouds: "
@@ -176,13 +179,14 @@ def registration_options(f):
 @click.option("--init-pose", type=click.Path(dir_okay=False), help="Start from this pose file: no initial guess.")
 @click.option("--out", required=True, type=click.Path(file_okay=False), help="Output folder.")
 @registration_options
-def register(image, cloud, camera, position, init_pose, out, crop_radius, matcher, up, no_refine, refine_method, edges,
-             edge_model, seed, min_margin, device) -> None:
+def register(image, cloud, camera, position, init_pose, out, crop_radius, matcher, up, view_step, no_refine,
+             refine_method, edges, edge_model, seed, min_margin, device) -> None:
     """Find the camera's pose in the cloud: DIR/result.json, overlay.png, compare.png. Exit 1 if not registered."""
     from roadreg.pipeline import parse_position, register_files
 
     pos = parse_position(position) if position is not None else None
-    opts = register_options(crop_radius, matcher, up, no_refine, seed, refine_method, edges, edge_model, min_margin)
+    opts = register_options(crop_radius, matcher, up, no_refine, seed, refine_method, edges, edge_model, min_margin,
+                            view_step)
     run = register_files(image, cloud, camera, pos, out, opts, device, init_pose)
     r = run.result
     if r["success"]:
@@ -204,15 +208,15 @@ def register(image, cloud, camera, position, init_pose, out, crop_radius, matche
 @click.option("--out", required=True, type=click.Path(file_okay=False), help="Output folder (one subfolder per camera).")
 @click.option("--force", is_flag=True, help="Register again cameras that have a result for the same inputs.")
 @registration_options
-def batch(manifest, out, force, crop_radius, matcher, up, no_refine, refine_method, edges, edge_model, seed,
-          min_margin, device) -> None:
+def batch(manifest, out, force, crop_radius, matcher, up, view_step, no_refine, refine_method, edges, edge_model,
+          seed, min_margin, device) -> None:
     """Register every camera of MANIFEST against its one cloud (read once); resumable. Exit 1 if any failed."""
     from roadreg.pipeline import read_manifest, run_batch
 
     n = len(read_manifest(manifest).jobs)
     with click.progressbar(length=n, label="registering", file=sys.stderr) as bar:
         opts = register_options(crop_radius, matcher, up, no_refine, seed, refine_method, edges, edge_model,
-                                min_margin)
+                                min_margin, view_step)
         rows = run_batch(manifest, out, opts, device, force, on_camera=lambda name, status: bar.update(1))
     width = max(len(r["name"]) for r in rows)
     for r in rows:

@@ -161,6 +161,7 @@ def test_register_names_a_bad_edge_model_before_reading_anything(tmp_path):
     (["--crop-radius", "nan"], "crop radius must be a positive number of metres (or none), got nan"),
     (["--min-margin", "nan"], "the similarity margin must be a finite number (or none), got nan"),
     (["--edge-model", "hed.onnx"], "edge_model hed.onnx is read only by the onnx edge extractor, not 'canny'"),
+    (["--view-step", "2"], "view_step_fov must be in (0, 1] (or none), got 2.0"),
 ])
 def test_register_names_a_bad_option_before_reading_anything(tmp_path, option, message):
     r = CliRunner().invoke(cli, ["register", "--image", "missing.png", "--cloud", "missing.laz", "--camera",

@@ -189,8 +189,8 @@ def test_options_are_checked():
         InitialGuessOptions(min_inliers=3)
     with pytest.raises(InputError, match="threads"):
         InitialGuessOptions(threads=0)
-    with pytest.raises(InputError, match="yaw_step_fov"):
-        InitialGuessOptions(yaw_step_fov=0.0)
+    with pytest.raises(InputError, match="view_step_fov"):
+        InitialGuessOptions(view_step_fov=0.0)
     with pytest.raises(InputError, match="pitch_span_deg"):
         InitialGuessOptions(pitch_span_deg=(30.0, 10.0))
 
@@ -205,11 +205,13 @@ def test_narrow_cameras_get_views_close_enough_to_overlap(width, height, fx, yaw
     from roadreg.initial.search import view_angles
 
     camera = Camera(width, height, [[fx, 0, width / 2], [0, fx, height / 2], [0, 0, 1]])
-    got_yaws, got_pitches = view_angles(camera, InitialGuessOptions())
+    got_yaws, got_pitches = view_angles(camera, InitialGuessOptions(view_step_fov=0.85))
     assert len(got_yaws) == yaws and np.allclose(np.diff(got_yaws), 360.0 / yaws) and got_yaws[0] == 0.0
     assert np.allclose(got_pitches, pitches)
     hfov = 2 * np.degrees(np.arctan(width / 2 / fx))
     assert 360.0 / yaws <= max(45.0, 0.85 * hfov) + 1e-9
+    default_yaws, default_pitches = view_angles(camera, InitialGuessOptions())  # off unless asked for
+    assert len(default_yaws) == 8 and default_pitches == (10.0, 22.0)
 
 
 def test_verification_thresholds_name_what_failed():

@@ -13,14 +13,15 @@ UP_CHOICES = ("z", "detect")
 class InitialGuessOptions:
     matcher: str = "auto"  # auto | xfeat | aliked-lightglue | sift (roadreg.match)
     yaws: int = 8  # virtual cameras over 360 deg at the rough position
-    # at least so many that neighbouring views overlap: their yaws at most this fraction of the camera's
-    # horizontal field of view apart, and their pitches of its vertical one (8 yaws down to 53 deg: the synthetic
-    # suite registers all its scenes, 55 to 85 deg wide, with 8; a camera zoomed to 31 deg gets 14)
-    yaw_step_fov: float = 0.85
     pitches_deg: tuple[float, ...] = (10.0, 22.0)  # their downward pitches
-    # the downward pitches the views must cover: a camera whose vertical field of view is too narrow for
-    # pitches_deg to cover them, their pitches at most yaw_step_fov of it apart, gets more, spread evenly over it
-    pitch_span_deg: tuple[float, float] = (4.0, 34.0)
+    # for a zoomed camera: at least so many views that neighbours overlap, their yaws at most this fraction of the
+    # camera's horizontal field of view apart and their pitches of its vertical one, spread over pitch_span_deg
+    # (None: yaws and pitches_deg as they are). 0.85 keeps the default sweep down to 53 x 17.6 deg and gives a
+    # 31 deg camera 14 yaws. On 8 zoomed synthetic crops of 16-31 deg it registered 6 of 8 on the CPU and 7 on an
+    # H100, against 3 of 8 without; but one H100 pose lay 3.0 m off along a straight road that the narrow view
+    # shows the same all along, so it is not on by default (benchmarks/RESULTS.md, stop 34)
+    view_step_fov: float | None = None
+    pitch_span_deg: tuple[float, float] = (4.0, 34.0)  # the downward pitches that view_step_fov's views cover
     work_side: int = 640  # the photo and the views are matched at this longer side (px); XFeat's training scale
     ransac_px: float = 4.0  # PnP inlier threshold at the working size (px)
     min_inliers: int = 25  # success needs at least this many PnP inliers
@@ -60,8 +61,8 @@ class InitialGuessOptions:
     def __post_init__(self) -> None:
         if not 0 <= self.pitch_span_deg[0] < self.pitch_span_deg[1] <= 90:
             raise InputError(f"pitch_span_deg must be (low, high) within [0, 90], got {self.pitch_span_deg}")
-        if not 0 < self.yaw_step_fov <= 1:
-            raise InputError(f"yaw_step_fov must be in (0, 1], got {self.yaw_step_fov}")
+        if self.view_step_fov is not None and not 0 < self.view_step_fov <= 1:
+            raise InputError(f"view_step_fov must be in (0, 1] (or none), got {self.view_step_fov}")
         if self.yaws < 1 or not self.pitches_deg:
             raise InputError(f"need at least one yaw and one pitch, got {self.yaws} yaws, pitches {self.pitches_deg}")
         if self.up not in UP_CHOICES:

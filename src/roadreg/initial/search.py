@@ -213,15 +213,17 @@ def _differs(a: Pose, b: Pose, max_deg: float = 5.0, max_m: float = 2.0) -> bool
 
 
 def view_angles(camera: Camera, opts: InitialGuessOptions) -> tuple[np.ndarray, tuple[float, ...]]:
-    """The sweep's yaws (deg, over 360) and downward pitches (deg): opts.yaws and opts.pitches_deg, or more where
-    the camera's field of view is too narrow for neighbouring views to overlap, their angles at most
-    opts.yaw_step_fov of it apart (the pitches then spread evenly over opts.pitch_span_deg)."""
+    """The sweep's yaws (deg, over 360) and downward pitches (deg): opts.yaws and opts.pitches_deg; with
+    opts.view_step_fov, more where the camera's field of view is too narrow for neighbouring views to overlap,
+    their angles at most that fraction of it apart (the pitches then spread evenly over opts.pitch_span_deg)."""
+    pitches = opts.pitches_deg
+    if opts.view_step_fov is None:
+        return np.arange(opts.yaws) * 360.0 / opts.yaws, pitches
     hfov, vfov = (2.0 * np.degrees(np.arctan(0.5 * side / f)) for side, f in
                   ((camera.width, camera.fx), (camera.height, camera.fy)))
-    n_yaws = max(opts.yaws, int(np.ceil(360.0 / (opts.yaw_step_fov * hfov) - 1e-9)))
+    n_yaws = max(opts.yaws, int(np.ceil(360.0 / (opts.view_step_fov * hfov) - 1e-9)))
     low, high = opts.pitch_span_deg
-    n_pitches = int(np.ceil((high - low) / (opts.yaw_step_fov * vfov) - 1e-9))
-    pitches = opts.pitches_deg
+    n_pitches = int(np.ceil((high - low) / (opts.view_step_fov * vfov) - 1e-9))
     if n_pitches > len(pitches):
         step = (high - low) / n_pitches
         pitches = tuple(float(low + (i + 0.5) * step) for i in range(n_pitches))
