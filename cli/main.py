@@ -123,8 +123,9 @@ def demo(out: str, device: str | None) -> None:
     sys.exit(EXIT_OK if s["success"] else EXIT_FAILED)
 
 
-def register_options(crop_radius: float, matcher: str, up: str, no_refine: bool, seed: int, refine_method: str,
-                     edges: str, edge_model: str | None, min_margin: float, view_step: float | None):
+def register_options(*, crop_radius: float, matcher: str, up: str, view_step: float | None, no_refine: bool,
+                     refine_method: str, edges: str, edge_model: str | None, seed: int, min_margin: float):
+    """RegisterOptions from the values of `registration_options` (the device aside)."""
     from roadreg.initial import InitialGuessOptions
     from roadreg.pipeline import RegisterOptions
     from roadreg.refine import RefineOptions
@@ -179,14 +180,12 @@ def registration_options(f):
 @click.option("--init-pose", type=click.Path(dir_okay=False), help="Start from this pose file: no initial guess.")
 @click.option("--out", required=True, type=click.Path(file_okay=False), help="Output folder.")
 @registration_options
-def register(image, cloud, camera, position, init_pose, out, crop_radius, matcher, up, view_step, no_refine,
-             refine_method, edges, edge_model, seed, min_margin, device) -> None:
+def register(image, cloud, camera, position, init_pose, out, device, **registration) -> None:
     """Find the camera's pose in the cloud: DIR/result.json, overlay.png, compare.png. Exit 1 if not registered."""
     from roadreg.pipeline import parse_position, register_files
 
     pos = parse_position(position) if position is not None else None
-    opts = register_options(crop_radius, matcher, up, no_refine, seed, refine_method, edges, edge_model, min_margin,
-                            view_step)
+    opts = register_options(**registration)
     run = register_files(image, cloud, camera, pos, out, opts, device, init_pose)
     r = run.result
     if r["success"]:
@@ -208,15 +207,13 @@ def register(image, cloud, camera, position, init_pose, out, crop_radius, matche
 @click.option("--out", required=True, type=click.Path(file_okay=False), help="Output folder (one subfolder per camera).")
 @click.option("--force", is_flag=True, help="Register again cameras that have a result for the same inputs.")
 @registration_options
-def batch(manifest, out, force, crop_radius, matcher, up, view_step, no_refine, refine_method, edges, edge_model,
-          seed, min_margin, device) -> None:
+def batch(manifest, out, force, device, **registration) -> None:
     """Register every camera of MANIFEST against its one cloud (read once); resumable. Exit 1 if any failed."""
     from roadreg.pipeline import read_manifest, run_batch
 
+    opts = register_options(**registration)
     n = len(read_manifest(manifest).jobs)
     with click.progressbar(length=n, label="registering", file=sys.stderr) as bar:
-        opts = register_options(crop_radius, matcher, up, no_refine, seed, refine_method, edges, edge_model,
-                                min_margin, view_step)
         rows = run_batch(manifest, out, opts, device, force, on_camera=lambda name, status: bar.update(1))
     width = max(len(r["name"]) for r in rows)
     for r in rows:

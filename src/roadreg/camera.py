@@ -192,8 +192,7 @@ class Camera:
             theta -= step
             if np.all(np.abs(step) < 1e-15):
                 break
-        scale = np.sin(theta) / np.where(theta_d > 1e-12, theta_d, 1.0)
-        scale = np.where(theta_d > 1e-12, scale, 1.0)
+        scale = np.where(theta_d > 1e-12, np.sin(theta) / np.maximum(theta_d, 1e-12), 1.0)
         return np.stack([x * scale, y * scale, np.cos(theta)], axis=1)
 
     def border_pixels(self) -> np.ndarray:

@@ -51,9 +51,8 @@ def to_gray_float(image: np.ndarray) -> np.ndarray:
     if image.dtype == np.uint16:
         return image.astype(np.float32) / 65535.0
     gray = np.nan_to_num(image.astype(np.float32), nan=0.0, posinf=0.0, neginf=0.0)
-    white = float(np.percentile(gray, 99.9)) if gray.size else 1.0
-    if white > 1.0:  # a float image over 0-255, or a high dynamic range: its white point is taken as 1
-        gray = gray / white
+    if gray.size and gray.max() > 1.0:  # a float image over 0-255, or a high dynamic range: its white point is 1
+        gray = gray / max(float(np.percentile(gray, 99.9)), 1.0)
     return np.clip(gray, 0.0, 1.0)
 
 
