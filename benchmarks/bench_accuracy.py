@@ -45,7 +45,12 @@ def run_one(renderer, camera, photo, position, truth: Pose, opts: RegisterOption
     reg = register(renderer, camera, photo, position, opts)
     row = {"success": reg.success, "reason": reg.reason, "stage": reg.stage, "time_s": time.perf_counter() - t0,
            "initial_s": reg.timings_s.get("initial_guess"), "refine_s": reg.timings_s.get("refine"),
-           "refine_rounds": reg.refinement.rounds if reg.refinement is not None else 0}
+           "refine_rounds": reg.refinement.rounds if reg.refinement is not None else 0,
+           "margin": reg.similarity_margin, "ground_gap": reg.ground_gap, "ground_scan_s": reg.timings_s.get("ground_scan")}
+    refused = {"refine": reg.refinement, "initial": reg.initial}.get(reg.stage) if not reg.success else None
+    if refused is not None and refused.pose is not None:  # a pose the margin or the ground scan turned down
+        row.update(refused_rot_deg=refused.pose.rotation_error_deg(truth),
+                   refused_centre_m=refused.pose.centre_error_m(truth))
     if reg.pose is not None:
         e = pose_errors(reg.pose, truth)
         row.update(rot_deg=e["rotation_deg"], centre_m=e["centre_m"])

@@ -1,4 +1,5 @@
-"""NumPy reference of roadreg.kernels (camera, zbuffer, neighbor, raycast): the twins the kernel tests compare against.
+"""NumPy reference of roadreg.kernels (camera, zbuffer, neighbor, raycast, residuals, shift sums): the twins the
+kernel tests compare against.
 
 Written for clarity, vectorised over points or pixels, float64 throughout; the
 plane fit uses numpy.linalg.eigh rather than the kernels' closed form.
@@ -280,3 +281,24 @@ def robust_sums(residual: np.ndarray, jacobian: np.ndarray, x: np.ndarray, loss:
     n = J.shape[0]
     return np.concatenate([rho.sum(1)[:, None], np.einsum("nc,nck->nk", rho1 * r, J), H.reshape(n, 36),
                            H_irls.reshape(n, 36)], 1).T
+
+
+def shift_sums(points_cam: np.ndarray, values: np.ndarray, pixels: np.ndarray, offsets_cam: np.ndarray, cam: dict,
+               image: np.ndarray) -> np.ndarray:
+    """(M, 7) sums of roadreg.kernels.shift_sums.shift_sums per offset, float64."""
+    image = np.asarray(image, np.float64)
+    h, w = image.shape
+    out = np.zeros((len(offsets_cam), 7))
+    a = np.asarray(values, np.float64)
+    for k, d in enumerate(np.asarray(offsets_cam, np.float64)):
+        uv, ok = project_points(np.asarray(points_cam, np.float64) - d, np.eye(3), np.zeros(3), cam)
+        u, v = uv[:, 0], uv[:, 1]
+        ok &= (u >= 0) & (u < w - 1) & (v >= 0) & (v < h - 1)
+        u, v, ak = u[ok], v[ok], a[ok]
+        x0, y0 = np.floor(u).astype(int), np.floor(v).astype(int)
+        fx, fy = u - x0, v - y0
+        b = ((image[y0, x0] * (1 - fx) + image[y0, x0 + 1] * fx) * (1 - fy)
+             + (image[y0 + 1, x0] * (1 - fx) + image[y0 + 1, x0 + 1] * fx) * fy)
+        disp = np.linalg.norm(uv[ok] - np.asarray(pixels, np.float64)[ok], axis=1)
+        out[k] = [ok.sum(), ak.sum(), b.sum(), (ak * ak).sum(), (b * b).sum(), (ak * b).sum(), disp.sum()]
+    return out

@@ -38,6 +38,15 @@ def local_normalise(image: np.ndarray, window_px: float, min_sd: float = 0.01) -
     return (image - mu) / np.sqrt(np.maximum(var, min_sd * min_sd))
 
 
+def normalised_clipped(gray: np.ndarray, blur_px: float, window_px: float, clip: float = 3.0) -> np.ndarray:
+    """Blurred by blur_px, `local_normalise`d over window_px (deviation floored at 0.02) and clipped to +-clip:
+    float32, about zero mean and unit contrast, with no edge outweighing the others by much."""
+    g = np.asarray(gray, np.float32)
+    if blur_px > 0:
+        g = cv2.GaussianBlur(g, (0, 0), blur_px)
+    return np.clip(local_normalise(g, window_px, 0.02), -clip, clip)
+
+
 def local_ncc(render: np.ndarray, photo: np.ndarray, valid: np.ndarray, blur_px: float = 2.0,
               window_px: float = 8.0) -> float:
     """Correlation of the two images after each is normalised to zero mean, unit variance in a

@@ -18,7 +18,9 @@ import numpy as np
 
 from roadreg.camera import Camera
 from roadreg.errors import InputError
+from roadreg.ground_scan import ground_scan
 from roadreg.initial import InitialGuess, InitialGuessOptions, initial_guess
+from roadreg.initial.up import detect_up
 from roadreg.io.images import full_scale, to_gray_float
 from roadreg.pose import Pose
 from roadreg.refine import REFINE_METHODS, Refinement, RefineOptions, refine
@@ -49,6 +51,14 @@ class RegisterOptions:
     # (benchmarks/RESULTS.md, stop 33)
     min_similarity_margin: float | None = 0.05
     similarity_shift_px: int = 12
+    # a cloud with colour or intensity: with the camera centre moved anywhere along the ground up to
+    # ground_scan_m, the pose's view (its textured pixels as fixed 3D samples) must fit the photo by this much
+    # better, in correlation, than at any separate peak (roadreg.ground_scan; None: no test). A camera zoomed to
+    # 29 deg on a pavement of 0.6 m tiles fitted equally at centres 0.6 m apart (gaps 0.000-0.008) and was
+    # registered 1.2 m off along the road; at the truth the gap was 0.037-0.27 on the other synthetic views,
+    # zoomed or not (benchmarks/RESULTS.md, stop 35)
+    min_ground_gap: float | None = 0.02
+    ground_scan_m: float = 3.0
 
     def __post_init__(self) -> None:
         if self.crop_radius_m is not None and not (np.isfinite(self.crop_radius_m) and self.crop_radius_m > 0):
@@ -56,6 +66,10 @@ class RegisterOptions:
         if self.min_similarity_margin is not None and not np.isfinite(self.min_similarity_margin):
             raise InputError(f"the similarity margin must be a finite number (or none), got "
                              f"{self.min_similarity_margin}")
+        if self.min_ground_gap is not None and not np.isfinite(self.min_ground_gap):
+            raise InputError(f"the ground gap must be a finite number (or none), got {self.min_ground_gap}")
+        if not (np.isfinite(self.ground_scan_m) and self.ground_scan_m > 0):
+            raise InputError(f"ground_scan_m must be a positive number of metres, got {self.ground_scan_m}")
         if self.similarity_shift_px < 1:
             raise InputError(f"similarity_shift_px must be >= 1, got {self.similarity_shift_px}")
         if self.shaded_method is not None and self.shaded_method not in REFINE_METHODS:
@@ -76,12 +90,16 @@ class Registration:
     timings_s: dict = field(default_factory=dict)
     # similarity minus the best of the shifted photo's (RegisterOptions.min_similarity_margin); None: not tested
     similarity_margin: float | None = None
+    # the pose's fit minus the best separate fit along the ground (RegisterOptions.min_ground_gap); None: not tested
+    ground_gap: float | None = None
 
     def quality(self) -> dict:
         """The result.json quality block."""
         q = {"stage": self.stage, "similarity": round(self.similarity, 4), "note": self.note}
         if self.similarity_margin is not None:
             q["similarity_margin"] = round(self.similarity_margin, 4)
+        if self.ground_gap is not None:
+            q["ground_gap"] = _finite(self.ground_gap)
         if self.initial is not None:
             q.update(initial_inliers=self.initial.inliers, initial_spread=round(self.initial.spread, 4),
                      initial_rmse_px=_finite(self.initial.rmse_px), initial_strategy=self.initial.strategy,
@@ -106,19 +124,19 @@ class _SimilarityCheck:
         self.photo, self.camera = camera.fit_image(np.asarray(photo_gray, np.float32), side)
         self._last: tuple | None = None  # (pose, render options, view) of the latest render
 
-    def _view(self, pose: Pose, render_options):
+    def view(self, pose: Pose, render_options):
         if self._last is None or self._last[0] is not pose or self._last[1] != render_options:
             self._last = (pose, render_options, self.renderer.render(self.camera, pose, render_options))
         return self._last[2]
 
     def __call__(self, pose: Pose, render_options) -> float:
-        view = self._view(pose, render_options)
+        view = self.view(pose, render_options)
         return local_ncc(view.gray, self.photo, view.valid)
 
     def margin(self, pose: Pose, render_options, shift_px: int) -> float:
         """The pose's score minus the best score of the photo shifted by shift_px up, down, left or right."""
         shifts = [(0, 0), (-shift_px, 0), (shift_px, 0), (0, -shift_px), (0, shift_px)]
-        view = self._view(pose, render_options)
+        view = self.view(pose, render_options)
         scores = local_ncc_shifted(view.gray, self.photo, view.valid, shifts)
         return float(scores[0] - scores[1:].max())
 
@@ -197,15 +215,37 @@ def register(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, positio
     if similarity is None:  # the start stands, and nothing compared it
         similarity = check(start, opts.initial.render)
     margin = None
+    which = {"refine": "refined", "initial": "initial", "given": "given"}[stage]
     if not shaded and opts.min_similarity_margin is not None:
         margin = check.margin(pose, opts.initial.render, opts.similarity_shift_px)
-    timings["register"] = time.perf_counter() - t0
     if margin is not None and margin < opts.min_similarity_margin:
-        which = {"refine": "refined", "initial": "initial", "given": "given"}[stage]
+        timings["register"] = time.perf_counter() - t0
         reason = (f"the {which} pose does not stand out: its view's local NCC with the photo, {similarity:.3f}, is "
                   f"{margin:+.3f} over the photo shifted {opts.similarity_shift_px} px (need "
                   f"{opts.min_similarity_margin:g}); the photo does not single it out")
         return Registration(False, reason, None, stage, similarity, guess, refinement, note, timings, margin)
+    scan = None
+    if not shaded and opts.min_ground_gap is not None:
+        t1 = time.perf_counter()
+        up = guess.up_world if guess is not None else _up(renderer, opts.initial, pose)
+        scan = ground_scan(check.view(pose, opts.initial.render), check.photo, np.asarray(up), opts.ground_scan_m,
+                           renderer.device, opts.initial.seed)
+        timings["ground_scan"] = time.perf_counter() - t1
+    gap = scan.gap if scan is not None else None
+    timings["register"] = time.perf_counter() - t0
+    if gap is not None and gap < opts.min_ground_gap:
+        moved = float(np.linalg.norm(scan.rival_offset_world))
+        reason = (f"the {which} pose is not the only fit along the ground: with the camera moved {moved:.2f} m "
+                  f"its view fits the photo as well (correlation {scan.rival:.3f} against {scan.score:.3f}, need "
+                  f"{opts.min_ground_gap:g} less); a repeating texture, such as paving tiles, seen too narrowly?")
+        return Registration(False, reason, None, stage, similarity, guess, refinement, note, timings, margin, gap)
     if note:
         log.info("%s", note)
-    return Registration(True, None, pose, stage, similarity, guess, refinement, note, timings, margin)
+    return Registration(True, None, pose, stage, similarity, guess, refinement, note, timings, margin, gap)
+
+
+def _up(renderer: Renderer, opts: InitialGuessOptions, pose: Pose) -> np.ndarray:
+    """The world's up (3,) as the initial guess would take it, at the pose's camera centre."""
+    if opts.up == "z":
+        return np.array([0.0, 0.0, 1.0])
+    return detect_up(renderer.cloud, pose.centre_world, seed=opts.seed)

@@ -33,20 +33,9 @@ from roadreg.refine.residuals import EdgeResiduals
 from roadreg.render import RenderOptions, Renderer, RenderResult
 from roadreg.render.fill import fill_holes
 from roadreg.sampling import sample_at
-from roadreg.similarity import local_ncc, local_normalise
+from roadreg.similarity import local_ncc, normalised_clipped
 
 log = logging.getLogger(__name__)
-CLIP = 3.0  # normalised values are clipped to +-CLIP standard deviations
-
-
-def normalised(gray: np.ndarray, blur_px: float, window_px: float) -> np.ndarray:
-    """Blurred, locally normalised image (float32, about zero mean and unit contrast, clipped)."""
-    g = np.asarray(gray, np.float32)
-    if blur_px > 0:
-        g = cv2.GaussianBlur(g, (0, 0), blur_px)
-    return np.clip(local_normalise(g, window_px, 0.02), -CLIP, CLIP)
-
-
 def _gradient(img: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return cv2.Sobel(img, cv2.CV_32F, 1, 0, ksize=3) / 8.0, cv2.Sobel(img, cv2.CV_32F, 0, 1, ksize=3) / 8.0
 
@@ -64,14 +53,14 @@ class _Level:
         photo = cv2.resize(photo_full, self.camera.size, interpolation=cv2.INTER_AREA) if scale < 1.0 else photo_full
         self.blur_px = blur_px
         self.window_px = opts.normalise_px * scale + 2.0
-        self.image = normalised(photo, blur_px, self.window_px)
+        self.image = normalised_clipped(photo, blur_px, self.window_px)
         self.gx, self.gy = _gradient(self.image)
 
 
 def _lift(renderer: Renderer, level: _Level, T: np.ndarray, opts: RefineOptions):
     """Samples of the view rendered at T: (EdgeResiduals over their world points, their normalised values)."""
     view = renderer.render(level.camera, Pose(T), opts.render)
-    img = normalised(fill_holes(view.gray, view.valid), level.blur_px, level.window_px)
+    img = normalised_clipped(fill_holes(view.gray, view.valid), level.blur_px, level.window_px)
     gx, gy = _gradient(img)
     mag = np.hypot(gx, gy)
     inner = cv2.erode(view.valid.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0  # no hole or border edges
