@@ -124,7 +124,8 @@ def demo(out: str, device: str | None) -> None:
 
 
 def register_options(*, crop_radius: float, matcher: str, up: str, view_step: float | None, no_refine: bool,
-                     refine_method: str, edges: str, edge_model: str | None, seed: int, min_margin: float):
+                     refine_method: str, edges: str, edge_model: str | None, seed: int, min_margin: float,
+                     min_ground_gap: float):
     """RegisterOptions from the values of `registration_options` (the device aside)."""
     from roadreg.initial import InitialGuessOptions
     from roadreg.pipeline import RegisterOptions
@@ -133,7 +134,7 @@ def register_options(*, crop_radius: float, matcher: str, up: str, view_step: fl
     return RegisterOptions(crop_radius_m=None if crop_radius == 0 else crop_radius,
                            initial=InitialGuessOptions(matcher=matcher, up=up, seed=seed, view_step_fov=view_step),
                            refine=RefineOptions(method=refine_method, edges=edges, edge_model=edge_model, seed=seed),
-                           do_refine=not no_refine, min_similarity_margin=min_margin)
+                           do_refine=not no_refine, min_similarity_margin=min_margin, min_ground_gap=min_ground_gap)
 
 
 def registration_options(f):
@@ -166,6 +167,10 @@ def registration_options(f):
         click.option("--min-margin", type=float, default=RegisterOptions.min_similarity_margin, show_default=True,
                      help="Clouds with colour or intensity: refuse a pose whose view's local NCC with the photo is "
                      "not this much above the photo shifted 12 px (-2: never refuse)."),
+        click.option("--min-ground-gap", type=float, default=RegisterOptions.min_ground_gap, show_default=True,
+                     help="Clouds with colour or intensity: refuse a pose whose view fits the photo within this "
+                     "(correlation) of its fit with the camera moved up to 3 m along the ground, as repeating "
+                     "tiles do (-2: never refuse)."),
         device_option,
     ]):
         f = opt(f)

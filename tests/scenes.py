@@ -72,3 +72,27 @@ def distance_to_box_outline(xyz: np.ndarray) -> np.ndarray:
         t = np.clip((xyz - a) @ (b - a) / ((b - a) @ (b - a)), 0.0, 1.0)
         out = np.minimum(out, np.linalg.norm(xyz - (a + t[:, None] * (b - a)), axis=1))
     return out
+
+
+TILE_M = 0.6  # the tiles' pitch in ground_texture_scene
+
+
+def ground_texture_scene(texture: str, origin=(500000.0, 4000000.0, 100.0)) -> tuple[PointCloud, Camera, Pose]:
+    """Level ground (x 0-30 m, y -12-12 m from `origin`, 4 cm grid) with an intensity texture, and a 320x240
+    camera 5 m above the origin pitched 45 deg down, looking along +x. texture "tiles": dark 4 cm joints every
+    TILE_M along x and y, nothing else (a view that fits equally a tile apart); "noise": value noise 15 cm wide."""
+    from roadreg.synth.noise import value_noise
+
+    g = np.arange(0.0, 30.0, 0.04)
+    x, y = np.meshgrid(g, g - 12.0)
+    x, y = x.ravel(), y.ravel()
+    if texture == "tiles":
+        joint = (np.mod(x, TILE_M) < 0.04) | (np.mod(y, TILE_M) < 0.04)
+        value = np.where(joint, 0.2, 0.7)
+    else:
+        value = 0.5 + 0.4 * value_noise(np.stack([x, y], 1), 0.15, 7)
+    xyz = np.stack([x, y, np.zeros_like(x)], 1) + np.asarray(origin)
+    cloud = PointCloud.from_world(xyz, intensity=value.astype(np.float32))
+    camera = Camera(320, 240, [[480.0, 0, 159.5], [0, 480.0, 119.5], [0, 0, 1]])
+    return cloud, camera, Pose.from_heading(np.asarray(origin) + [0.0, 0.0, 5.0], 0.0, 45.0, 0.0)
+

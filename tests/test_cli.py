@@ -160,6 +160,7 @@ def test_register_names_a_bad_edge_model_before_reading_anything(tmp_path):
     (["--crop-radius", "-1"], "crop radius must be a positive number of metres (or none), got -1.0"),
     (["--crop-radius", "nan"], "crop radius must be a positive number of metres (or none), got nan"),
     (["--min-margin", "nan"], "the similarity margin must be a finite number (or none), got nan"),
+    (["--min-ground-gap", "inf"], "the ground gap must be a finite number (or none), got inf"),
     (["--edge-model", "hed.onnx"], "edge_model hed.onnx is read only by the onnx edge extractor, not 'canny'"),
     (["--view-step", "2"], "view_step_fov must be in (0, 1] (or none), got 2.0"),
 ])

@@ -446,9 +446,14 @@ def test_a_pose_whose_view_does_not_stand_out_is_refused(scene, monkeypatch):
     assert not wrong.success and wrong.pose is None
     assert wrong.similarity_margin < 0.05 and wrong.initial is not None
     assert wrong.reason.startswith("the initial pose does not stand out") and "need 0.05" in wrong.reason
+    # without the margin the ground scan still finds the upside-down photo fitting no better here than elsewhere
+    scanned = register(renderer, camera, np.ascontiguousarray(photo[::-1]), truth.centre_world,
+                       RegisterOptions(do_refine=False, min_similarity_margin=None))
+    assert not scanned.success and scanned.ground_gap < 0.02 and "not the only fit" in scanned.reason
     untested = register(renderer, camera, np.ascontiguousarray(photo[::-1]), truth.centre_world,
-                        RegisterOptions(do_refine=False, min_similarity_margin=None))
+                        RegisterOptions(do_refine=False, min_similarity_margin=None, min_ground_gap=None))
     assert untested.success and untested.similarity_margin is None and "similarity_margin" not in untested.quality()
+    assert "ground_gap" not in untested.quality()
 
 
 def test_the_cli_refuses_a_pose_below_the_margin_asked_for(scene, tmp_path):

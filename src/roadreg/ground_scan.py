@@ -27,10 +27,10 @@ BLUR_PX, WINDOW_PX = 2.0, 8.0  # local_ncc's blur and window: the final scores a
 COARSE_STEP_PX = 8.0  # the coarse grid's step moves the samples by about this much (median depth)
 MAX_STEPS = 40  # coarse grid points a side of the pose at most: the step is at least radius_m / MAX_STEPS
 FAR_PX = 24.0  # offsets that move the samples this far on average (twice the margin test's shift) are separate
-REFINE_RIVALS = 4  # separate local maxima of the coarse grid refined
+REFINE_RIVALS = 8  # separate local maxima of the coarse grid refined
 # A fine texture's peak is a few pixels wide: each grid is scored on images blurred by half its step, so that a
 # peak between grid points still shows; each refinement halves the step (5 x 5 points) down to FINE_STEP_PX.
-FINE_STEP_PX = 1.0
+FINE_STEP_PX = 0.5
 
 
 @dataclass(frozen=True)
