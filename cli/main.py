@@ -132,7 +132,8 @@ def register_options(*, crop_radius: float, matcher: str, up: str, view_step: fl
     from roadreg.refine import RefineOptions
 
     return RegisterOptions(crop_radius_m=None if crop_radius == 0 else crop_radius,
-                           initial=InitialGuessOptions(matcher=matcher, up=up, seed=seed, view_step_fov=view_step),
+                           initial=InitialGuessOptions(matcher=matcher, up=up, seed=seed,
+                                                       view_step_fov=None if view_step == 0 else view_step),
                            refine=RefineOptions(method=refine_method, edges=edges, edge_model=edge_model, seed=seed),
                            do_refine=not no_refine, min_similarity_margin=min_margin, min_ground_gap=min_ground_gap)
 
@@ -140,6 +141,7 @@ def register_options(*, crop_radius: float, matcher: str, up: str, view_step: fl
 def registration_options(f):
     """Options shared by register and batch."""
     from roadreg.edges import EDGE_METHODS
+    from roadreg.initial import InitialGuessOptions
     from roadreg.match import MATCHERS
     from roadreg.pipeline import RegisterOptions
     from roadreg.refine import REFINE_METHODS, RefineOptions
@@ -151,9 +153,9 @@ def registration_options(f):
                      help="Photo-to-render matcher of the initial guess."),
         click.option("--up", type=click.Choice(["z", "detect"]), default="z", show_default=True,
                      help="World up axis: +z, or detected from the ground around the position."),
-        click.option("--view-step", type=float, default=None, metavar="F",
-                     help="Zoomed cameras: initial-guess views at most F (e.g. 0.85) of the field of view apart "
-                     "(default: 8 yaws, pitches 10 and 22 deg)."),
+        click.option("--view-step", type=float, default=InitialGuessOptions.view_step_fov, show_default=True,
+                     metavar="F", help="Initial-guess views at most F of the camera's field of view apart, at least "
+                     "8 yaws and pitches 10 and 22 deg (0: just those, however narrow the camera)."),
         click.option("--no-refine", is_flag=True, help="Stop after the initial guess."),
         click.option("--refine-method", type=click.Choice(REFINE_METHODS), default=RefineOptions.method,
                      show_default=True, help="Refinement of clouds with colour or intensity (geometry-only clouds: "

@@ -73,3 +73,27 @@ def test_the_ablation_benchmark_runs_to_its_table_and_json(capsys, reference, tm
     assert [r["variant"] for r in rows] == ["default", "15 cm voxels"]
     assert rows[1]["points"] < rows[0]["points"]  # the thinned cloud was the one registered
     assert rows[0]["density_m2"] > rows[1]["density_m2"] > 0
+
+
+def test_the_gpu_machines_cv2_shim_unprojects_as_opencv_does(monkeypatch):
+    """benchmarks/device/cv2shim fills cv2.undistortPointsIter on the GPU machine, whose OpenCV lacks it: its rays
+    must equal the real function's, corners of a strong distortion included (plain undistortPoints: 0.5 px off)."""
+    import importlib.util
+
+    import cv2
+    import numpy as np
+
+    from roadreg.camera import Camera
+
+    cam = Camera(1280, 720, [[800, 0, 639.5], [0, 800, 359.5], [0, 0, 1]], [-0.28, 0.09, 0.001, -0.0006, -0.01])
+    border = cam.border_pixels()
+    want = cam.unproject(border)
+    monkeypatch.delattr(cv2, "undistortPointsIter")
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "device" / "cv2shim" / "sitecustomize.py"
+    spec = importlib.util.spec_from_file_location("cv2shim_sitecustomize", path)
+    spec.loader.exec_module(importlib.util.module_from_spec(spec))
+    got = cam.unproject(border)
+    plain = cv2.undistortPoints(border.reshape(-1, 1, 2), cam.K, cam.dist).reshape(-1, 2)
+    assert np.abs(cam.project(np.c_[plain, np.ones(len(plain))])[0] - border).max() > 0.3
+    assert np.abs(cam.project(got)[0] - border).max() < 1e-5
+    assert np.abs(got - want).max() < 1e-8

@@ -210,8 +210,9 @@ def test_narrow_cameras_get_views_close_enough_to_overlap(width, height, fx, yaw
     assert np.allclose(got_pitches, pitches)
     hfov = 2 * np.degrees(np.arctan(width / 2 / fx))
     assert 360.0 / yaws <= max(45.0, 0.85 * hfov) + 1e-9
-    default_yaws, default_pitches = view_angles(camera, InitialGuessOptions())  # off unless asked for
-    assert len(default_yaws) == 8 and default_pitches == (10.0, 22.0)
+    assert np.array_equal(view_angles(camera, InitialGuessOptions())[0], got_yaws)  # the default
+    fixed_yaws, fixed_pitches = view_angles(camera, InitialGuessOptions(view_step_fov=None))
+    assert len(fixed_yaws) == 8 and fixed_pitches == (10.0, 22.0)
 
 
 def test_verification_thresholds_name_what_failed():

@@ -16,11 +16,12 @@ class InitialGuessOptions:
     pitches_deg: tuple[float, ...] = (10.0, 22.0)  # their downward pitches
     # for a zoomed camera: at least so many views that neighbours overlap, their yaws at most this fraction of the
     # camera's horizontal field of view apart and their pitches of its vertical one, spread over pitch_span_deg
-    # (None: yaws and pitches_deg as they are). 0.85 keeps the default sweep down to 53 x 17.6 deg and gives a
-    # 31 deg camera 14 yaws. On 8 zoomed synthetic crops of 16-31 deg it registered 6 of 8 on the CPU and 7 on an
-    # H100, against 3 of 8 without; but one H100 pose lay 3.0 m off along a straight road that the narrow view
-    # shows the same all along, so it is not on by default (benchmarks/RESULTS.md, stop 34)
-    view_step_fov: float | None = None
+    # (None: yaws and pitches_deg as they are). 0.85 keeps the 8 yaws and 2 pitches down to 53 x 17.6 deg (the
+    # synthetic suite's cameras, hku-mlcc's, KITTI's and nuScenes'; pjlab's 48.9 deg gets 9 yaws) and gives a
+    # 31 deg camera 14 yaws. On 8 zoomed synthetic crops of 16-31 deg: 5 of 8 registered on the CPU and 6 on an
+    # H100, none wrong, against 3 of 8 with 8 yaws. At stop 34 one H100 pose lay 3.0 m off on a pavement of 0.6 m
+    # tiles; the ground scan (RegisterOptions.min_ground_gap) now refuses it (benchmarks/RESULTS.md, stop 35)
+    view_step_fov: float | None = 0.85
     pitch_span_deg: tuple[float, float] = (4.0, 34.0)  # the downward pitches that view_step_fov's views cover
     work_side: int = 640  # the photo and the views are matched at this longer side (px); XFeat's training scale
     ransac_px: float = 4.0  # PnP inlier threshold at the working size (px)

@@ -6,7 +6,9 @@ similarity is the one check that needs no ground truth. Pooled views (the refine
 clouds without colour or intensity) are the exception: they verify their pose by their
 own PnP, since shaded views score as low at the truth as off it, and when they fail no pose
 is claimed. For the others the pose claimed must stand out: its view must resemble the photo
-clearly better than it resembles the photo shifted a few pixels, or no pose is claimed.
+clearly better than it resembles the photo shifted a few pixels, and better than the view fits
+it with the camera moved anywhere else along the ground nearby (roadreg.ground_scan), or no
+pose is claimed.
 """
 from __future__ import annotations
 
@@ -55,8 +57,8 @@ class RegisterOptions:
     # ground_scan_m, the pose's view (its textured pixels as fixed 3D samples) must fit the photo by this much
     # better, in correlation, than at any separate peak (roadreg.ground_scan; None: no test). A camera zoomed to
     # 29 deg on a pavement of 0.6 m tiles fitted equally at centres 0.6 m apart (gaps 0.000-0.008) and was
-    # registered 1.2 m off along the road; at the truth the gap was 0.037-0.27 on the other synthetic views,
-    # zoomed or not (benchmarks/RESULTS.md, stop 35)
+    # registered 1.2-3.0 m off along the road; the synthetic suite's poses gave gaps of 0.037 or more on the CPU,
+    # and on the H100 one pose 1.8 deg off gave -0.014; pjlab's sweeps 0.064-0.089 (benchmarks/RESULTS.md, stop 35)
     min_ground_gap: float | None = 0.02
     ground_scan_m: float = 3.0
 
@@ -237,7 +239,8 @@ def register(renderer: Renderer, camera: Camera, photo_gray: np.ndarray, positio
         moved = float(np.linalg.norm(scan.rival_offset_world))
         reason = (f"the {which} pose is not the only fit along the ground: with the camera moved {moved:.2f} m "
                   f"its view fits the photo as well (correlation {scan.rival:.3f} against {scan.score:.3f}, need "
-                  f"{opts.min_ground_gap:g} less); a repeating texture, such as paving tiles, seen too narrowly?")
+                  f"{opts.min_ground_gap:g} less); the photo does not single out its position (a repeating texture, "
+                  f"such as paving tiles?)")
         return Registration(False, reason, None, stage, similarity, guess, refinement, note, timings, margin, gap)
     if note:
         log.info("%s", note)
