@@ -184,3 +184,17 @@ def test_an_output_inside_a_file_is_named_before_reading_anything(tmp_path, comm
     assert r.exit_code == 2
     assert "notes.txt: is a file, not a folder" in r.output  # not the missing inputs: nothing was read
     assert (tmp_path / "notes.txt").read_text() == "kept"
+
+
+def test_the_shared_options_map_their_zeros_to_none():
+    """--view-step 0 asks for the fixed 8-yaw sweep, --crop-radius 0 for the whole cloud; the defaults are the
+    library's."""
+    from roadreg.cli.main import register_options
+    from roadreg.pipeline import RegisterOptions
+
+    shared = dict(crop_radius=300.0, matcher="auto", up="z", view_step=0.85, no_refine=False,
+                  refine_method="photometric", edges="canny", edge_model=None, seed=0, min_margin=0.05,
+                  min_ground_gap=0.02)
+    assert register_options(**shared) == RegisterOptions()
+    zeros = register_options(**{**shared, "view_step": 0.0, "crop_radius": 0.0})
+    assert zeros.initial.view_step_fov is None and zeros.crop_radius_m is None
