@@ -46,7 +46,8 @@ def run_one(renderer, camera, photo, position, truth: Pose, opts: RegisterOption
     row = {"success": reg.success, "reason": reg.reason, "stage": reg.stage, "time_s": time.perf_counter() - t0,
            "initial_s": reg.timings_s.get("initial_guess"), "refine_s": reg.timings_s.get("refine"),
            "refine_rounds": reg.refinement.rounds if reg.refinement is not None else 0,
-           "margin": reg.similarity_margin, "ground_gap": reg.ground_gap, "ground_scan_s": reg.timings_s.get("ground_scan")}
+           "margin": reg.similarity_margin, "ground_gap": reg.ground_gap,
+           "ground_scan_s": reg.timings_s.get("ground_scan")}
     refused = {"refine": reg.refinement, "initial": reg.initial}.get(reg.stage) if not reg.success else None
     if refused is not None and refused.pose is not None:  # a pose the margin or the ground scan turned down
         row.update(refused_rot_deg=refused.pose.rotation_error_deg(truth),

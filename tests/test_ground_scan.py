@@ -5,10 +5,10 @@ import pytest
 
 from conftest import warp_devices
 from roadreg.camera import Camera
+from roadreg.errors import InputError
 from roadreg.ground_scan import ground_scan
 from roadreg.kernels import reference as ref
 from roadreg.pipeline import RegisterOptions, register
-from roadreg.errors import InputError
 from roadreg.render import Renderer, RenderOptions
 from roadreg.render.params import camera_params, to_warp_struct
 from scenes import TILE_M, ground_texture_scene

@@ -14,7 +14,6 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from roadreg.camera import Camera
 from roadreg.device import init_warp, resolve_device
 from roadreg.render import RenderResult
 from roadreg.render.params import camera_params, to_warp_struct
