@@ -237,6 +237,8 @@ def test_batch_registers_three_cameras_once_and_resumes(scene, tmp_path):
     table = {row["name"]: row for row in csv.DictReader(io.StringIO("\n".join(rows)))}
     # the given pose is the truth: its view stands out from the photo shifted 12 px (RegisterOptions' margin 0.05)
     assert float(table["cam-b"]["similarity_margin"]) > 0.05 and table["cam-c"]["similarity_margin"] == ""
+    # and no other camera position along the ground fits its photo as well (RegisterOptions' gap 0.02)
+    assert float(table["cam-b"]["ground_gap"]) > 0.02 and table["cam-c"]["ground_gap"] == ""
     a, b = (json.loads((out / n / "result.json").read_text()) for n in ("cam-a", "cam-b"))
     assert a["success"] and b["success"]
     truth = read_pose(scene / "gt.json")

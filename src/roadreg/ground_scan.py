@@ -9,6 +9,7 @@ kernel, kernels/shift_sums.py). The pose's own peak must stand clear of every se
 """
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import cv2
@@ -165,7 +166,7 @@ def _local_maxima(grid: np.ndarray) -> np.ndarray:
     return np.isfinite(grid) & (grid >= best)
 
 
-def _refined(scorer, offset: np.ndarray, step: float, axes: np.ndarray, px_per_m: float
+def _refined(scorer: Callable[[float], _Scorer], offset: np.ndarray, step: float, axes: np.ndarray, px_per_m: float
              ) -> tuple[float, np.ndarray, float]:
     """From a coarse grid point's offset (3,) world, 5 x 5 grids of half the step each time, each scored at its
     own blur, down to FINE_STEP_PX, then the best at the finest blur: (correlation, offset, displacement px)."""

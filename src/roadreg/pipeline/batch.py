@@ -162,7 +162,7 @@ def _row(name: str, status: str, result: dict) -> dict:
     centre = result.get("camera_centre")
     return {"name": name, "status": status, "success": bool(result.get("success")), "reason": result.get("reason") or "",
             "stage": q.get("stage", ""), "similarity": q.get("similarity", ""),
-            "similarity_margin": q.get("similarity_margin", ""),
+            "similarity_margin": q.get("similarity_margin", ""), "ground_gap": q.get("ground_gap", ""),
             "centre_x": "" if centre is None else centre[0], "centre_y": "" if centre is None else centre[1],
             "centre_z": "" if centre is None else centre[2],
             "total_s": (result.get("timings_s") or {}).get("total", "")}

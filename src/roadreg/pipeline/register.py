@@ -127,6 +127,7 @@ class _SimilarityCheck:
         self._last: tuple | None = None  # (pose, render options, view) of the latest render
 
     def view(self, pose: Pose, render_options):
+        """The view rendered at pose with the check's camera (the latest one is kept)."""
         if self._last is None or self._last[0] is not pose or self._last[1] != render_options:
             self._last = (pose, render_options, self.renderer.render(self.camera, pose, render_options))
         return self._last[2]
