@@ -11,7 +11,8 @@ or the initial guess's views that run beside the one that settles its sweep left
 stopped at their next step (--compare settle), or the initial guess's default threads (the cores, 8 at most) vs 16
 (--compare guess-threads), or registration without the test that the pose's view resembles the photo clearly
 better than the photo shifted 12 px (as before stop 33) vs with it (--compare margin: five correlations on the view
-the similarity was scored on, or one render where the refinement scored it).
+the similarity was scored on, or one render where the refinement scored it), or without the ground scan (as
+before stop 35) vs with it (--compare ground-scan).
 
     python benchmarks/bench_register_time.py --device cuda --reps 3
     python benchmarks/bench_register_time.py --device cpu --presets campus --reps 2 --compare refine
@@ -23,6 +24,7 @@ the similarity was scored on, or one render where the refinement scored it).
     python benchmarks/bench_register_time.py --device cpu --reps 3 --compare settle
     python benchmarks/bench_register_time.py --device cuda --reps 3 --compare guess-threads
     python benchmarks/bench_register_time.py --device cpu --reps 3 --compare margin
+    python benchmarks/bench_register_time.py --device cuda --reps 3 --compare ground-scan
 
 Seed 1 of each preset at 1280x1024 against 3 M points (the issue's size), from the
 scene's rough position. Both variants run in the same process, alternating, after one
@@ -62,7 +64,7 @@ def main() -> None:
     ap.add_argument("--size", default="1280x1024")
     ap.add_argument("--compare", default="views",
                     choices=("views", "guess-threads", "refine", "blas", "schedule", "samples", "bands", "spinning",
-                             "settle", "margin"))
+                             "settle", "margin", "ground-scan"))
     ap.add_argument("--reference", type=Path, default=REFERENCE, help="the reference renderer (machine yardstick)")
     args = ap.parse_args()
     device = resolve_device(args.device)
@@ -177,6 +179,8 @@ def _option_variants(compare: str) -> dict[str, RegisterOptions]:
                 "current schedule": base}
     if compare == "margin":
         return {"no margin test (stop 32)": replace(base, min_similarity_margin=None), "margin test (default)": base}
+    if compare == "ground-scan":
+        return {"no ground scan (stop 34)": replace(base, min_ground_gap=None), "ground scan (default)": base}
     if compare == "samples":
         return {"samples at pixels": replace(base, refine=replace(base.refine, photometric_at="pixels")),
                 "samples at points": base}

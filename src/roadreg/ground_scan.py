@@ -53,16 +53,15 @@ class GroundScan:
 
 class _Scorer:
     """Correlation of the fixed samples with the photo, both normalised at one blur, for camera-centre offsets in
-    the world frame."""
+    the world frame. view_image and photo: the view (holes filled) and the photo, both normalised that way."""
 
-    def __init__(self, view: RenderResult, photo: np.ndarray, rows: np.ndarray, cols: np.ndarray, blur_px: float,
-                 device: str):
+    def __init__(self, view: RenderResult, view_image: np.ndarray, photo: np.ndarray, rows: np.ndarray,
+                 cols: np.ndarray, device: str):
         self.wp = init_warp()
         wp = self.wp
         self.device = device
         self.n = rows.size
-        window = max(WINDOW_PX, 4.0 * blur_px)
-        values = normalised_clipped(fill_holes(view.gray, view.valid), blur_px, window)[rows, cols]
+        values = view_image[rows, cols]
         T = view.pose.T_cam_from_world
         self.R = T[:3, :3]
         points_cam = view.xyz_world[rows, cols] @ self.R.T + T[:3, 3]
@@ -70,8 +69,7 @@ class _Scorer:
                      wp.array(values.astype(np.float32), dtype=float, device=device),
                      wp.array(np.stack([cols, rows], 1).astype(np.float32), dtype=wp.vec2, device=device)]
         self.cam = to_warp_struct(camera_params(view.camera))
-        image = normalised_clipped(photo, blur_px, window)
-        self.image = wp.array(np.ascontiguousarray(image, np.float32), dtype=float, device=device)
+        self.image = wp.array(np.ascontiguousarray(photo, np.float32), dtype=float, device=device)
         self.scored = 0
 
     def __call__(self, offsets_world: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -105,7 +103,8 @@ def ground_scan(view: RenderResult, photo: np.ndarray, up_world: np.ndarray, rad
     inner = cv2.erode(view.valid.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0
     if inner.sum() < 100:
         return None
-    fine = normalised_clipped(fill_holes(view.gray, view.valid), BLUR_PX, WINDOW_PX)
+    filled = fill_holes(view.gray, view.valid)
+    fine = normalised_clipped(filled, BLUR_PX, WINDOW_PX)
     mag = np.hypot(cv2.Sobel(fine, cv2.CV_32F, 1, 0), cv2.Sobel(fine, cv2.CV_32F, 0, 1))
     rows, cols = np.nonzero(inner & (mag > np.quantile(mag[inner], GRADIENT_QUANTILE)))
     if rows.size < 100:
@@ -122,7 +121,9 @@ def ground_scan(view: RenderResult, photo: np.ndarray, up_world: np.ndarray, rad
     def scorer(step_m: float) -> _Scorer:
         blur = max(BLUR_PX, 0.5 * step_m * px_per_m)
         if blur not in scorers:
-            scorers[blur] = _Scorer(view, photo, rows, cols, blur, device)
+            window = max(WINDOW_PX, 4.0 * blur)
+            view_image = fine if blur == BLUR_PX else normalised_clipped(filled, blur, window)
+            scorers[blur] = _Scorer(view, view_image, normalised_clipped(photo, blur, window), rows, cols, device)
         return scorers[blur]
 
     axes = np.stack(_ground_axes(T[:3, :3], up_world))
