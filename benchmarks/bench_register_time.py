@@ -164,8 +164,8 @@ GUESS_THREADS = {"views": (("views one at a time", 1), ("views in threads", None
 
 
 def _option_variants(compare: str) -> dict[str, RegisterOptions]:
-    """The two registration options compared by `compare` (views, guess-threads, blas, schedule, margin, samples or
-    refine)."""
+    """The two registration options compared by `compare` (views, guess-threads, blas, schedule, margin,
+    ground-scan, samples or refine)."""
     base = RegisterOptions()
     if compare in GUESS_THREADS:
         return {name: replace(base, initial=replace(base.initial, threads=threads))
