@@ -36,6 +36,8 @@ from roadreg.sampling import sample_at
 from roadreg.similarity import local_ncc, normalised_clipped
 
 log = logging.getLogger(__name__)
+
+
 def _gradient(img: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return cv2.Sobel(img, cv2.CV_32F, 1, 0, ksize=3) / 8.0, cv2.Sobel(img, cv2.CV_32F, 0, 1, ksize=3) / 8.0
 
