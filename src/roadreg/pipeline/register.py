@@ -58,7 +58,7 @@ class RegisterOptions:
     # better, in correlation, than at any separate peak (roadreg.ground_scan; None: no test). A camera zoomed to
     # 29 deg on a pavement of 0.6 m tiles fitted equally at centres 0.6 m apart (gaps 0.000-0.008) and was
     # registered 1.2-3.0 m off along the road; the synthetic suite's textured poses gave 0.063-0.28 on the CPU,
-    # and on the H100 one pose 1.8 deg off gave -0.014; pjlab's sweeps 0.064-0.111 (benchmarks/RESULTS.md, stop 35)
+    # and on the H100 one pose 1.8 deg off gave -0.014; pjlab's sweeps 0.064-0.133 (benchmarks/RESULTS.md, stop 35)
     min_ground_gap: float | None = 0.02
     ground_scan_m: float = 3.0
 
