@@ -51,46 +51,54 @@ class GroundScan:
         return self.score - self.rival if np.isfinite(self.rival) else float("inf")
 
 
-class _Scorer:
-    """Correlation of the fixed samples with the photo, both normalised at one blur, for camera-centre offsets in
-    the world frame. view_image and photo: the view (holes filled) and the photo, both normalised that way."""
+class _Samples:
+    """The fixed samples on the device, shared by every blur's scorer: the 3D points that the view's pixels (rows,
+    cols) show, in the camera frame of view.pose, those pixels, and the camera; `scored` counts offsets scored."""
 
-    def __init__(self, view: RenderResult, view_image: np.ndarray, photo: np.ndarray, rows: np.ndarray,
-                 cols: np.ndarray, device: str):
-        self.wp = init_warp()
-        wp = self.wp
-        self.device = device
-        self.n = rows.size
-        values = view_image[rows, cols]
+    def __init__(self, view: RenderResult, rows: np.ndarray, cols: np.ndarray, device: str):
+        wp = init_warp()
         T = view.pose.T_cam_from_world
         self.R = T[:3, :3]
-        points_cam = view.xyz_world[rows, cols] @ self.R.T + T[:3, 3]
-        self.args = [wp.array(points_cam.astype(np.float32), dtype=wp.vec3, device=device),
-                     wp.array(values.astype(np.float32), dtype=float, device=device),
-                     wp.array(np.stack([cols, rows], 1).astype(np.float32), dtype=wp.vec2, device=device)]
+        self.points_cam = view.xyz_world[rows, cols] @ self.R.T + T[:3, 3]
+        self.rows, self.cols, self.device = rows, cols, device
+        self.points = wp.array(self.points_cam.astype(np.float32), dtype=wp.vec3, device=device)
+        self.pixels = wp.array(np.stack([cols, rows], 1).astype(np.float32), dtype=wp.vec2, device=device)
         self.cam = to_warp_struct(camera_params(view.camera))
-        self.image = wp.array(np.ascontiguousarray(photo, np.float32), dtype=float, device=device)
         self.scored = 0
+
+
+class _Scorer:
+    """Correlation of the samples with the photo for camera-centre offsets in the world frame, at one blur:
+    view_image and photo are the view (holes filled) and the photo, both normalised with it."""
+
+    def __init__(self, samples: _Samples, view_image: np.ndarray, photo: np.ndarray):
+        self.wp = init_warp()
+        self.samples = samples
+        device = samples.device
+        self.values = self.wp.array(view_image[samples.rows, samples.cols].astype(np.float32), dtype=float,
+                                    device=device)
+        self.image = self.wp.array(np.ascontiguousarray(photo, np.float32), dtype=float, device=device)
 
     def __call__(self, offsets_world: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Pearson correlation (M,) (-inf where fewer than half the samples stay in the photo) and the samples'
         mean image displacement (M,) px, for camera-centre offsets (M, 3) world."""
         from roadreg.kernels.shift_sums import SHIFT_SUM_TERMS, shift_sums
 
-        wp = self.wp
-        offsets_cam = (np.asarray(offsets_world, np.float64) @ self.R.T).astype(np.float32)
-        sums = wp.zeros((len(offsets_cam), SHIFT_SUM_TERMS), dtype=wp.float64, device=self.device)
+        wp, s = self.wp, self.samples
+        offsets_cam = (np.asarray(offsets_world, np.float64) @ s.R.T).astype(np.float32)
+        sums = wp.zeros((len(offsets_cam), SHIFT_SUM_TERMS), dtype=wp.float64, device=s.device)
         wp.launch(shift_sums, dim=len(offsets_cam),
-                  inputs=[*self.args, wp.array(offsets_cam, dtype=wp.vec3, device=self.device), self.cam, self.image],
-                  outputs=[sums], device=self.device)
-        self.scored += len(offsets_cam)
+                  inputs=[s.points, self.values, s.pixels, wp.array(offsets_cam, dtype=wp.vec3, device=s.device),
+                          s.cam, self.image],
+                  outputs=[sums], device=s.device)
+        s.scored += len(offsets_cam)
         n, sa, sb, saa, sbb, sab, disp = sums.numpy().T
         with np.errstate(divide="ignore", invalid="ignore"):
             ma, mb = sa / n, sb / n
             var = (saa / n - ma * ma) * (sbb / n - mb * mb)
             r = (sab / n - ma * mb) / np.sqrt(var)
             mean_disp = disp / n
-        return np.where((n >= 0.5 * self.n) & (var > 0), r, -np.inf), mean_disp
+        return np.where((n >= 0.5 * len(s.rows)) & (var > 0), r, -np.inf), mean_disp
 
 
 def ground_scan(view: RenderResult, photo: np.ndarray, up_world: np.ndarray, radius_m: float = 3.0,
@@ -112,9 +120,8 @@ def ground_scan(view: RenderResult, photo: np.ndarray, up_world: np.ndarray, rad
     if rows.size > SAMPLES:
         keep = np.sort(np.random.default_rng(seed).choice(rows.size, SAMPLES, replace=False))
         rows, cols = rows[keep], cols[keep]
-    T = view.pose.T_cam_from_world
-    depth = (view.xyz_world[rows, cols] @ T[:3, :3].T + T[:3, 3])[:, 2]
-    px_per_m = float(np.median(view.camera.fx / depth))
+    samples = _Samples(view, rows, cols, device)
+    px_per_m = float(np.median(view.camera.fx / samples.points_cam[:, 2]))
     step = max(COARSE_STEP_PX / px_per_m, radius_m / MAX_STEPS)
     scorers: dict[float, _Scorer] = {}
 
@@ -123,10 +130,10 @@ def ground_scan(view: RenderResult, photo: np.ndarray, up_world: np.ndarray, rad
         if blur not in scorers:
             window = max(WINDOW_PX, 4.0 * blur)
             view_image = fine if blur == BLUR_PX else normalised_clipped(filled, blur, window)
-            scorers[blur] = _Scorer(view, view_image, normalised_clipped(photo, blur, window), rows, cols, device)
+            scorers[blur] = _Scorer(samples, view_image, normalised_clipped(photo, blur, window))
         return scorers[blur]
 
-    axes = np.stack(_ground_axes(T[:3, :3], up_world))
+    axes = np.stack(_ground_axes(samples.R, up_world))
     n = int(np.ceil(radius_m / step))
     ij = np.stack(np.meshgrid(np.arange(-n, n + 1), np.arange(-n, n + 1), indexing="ij"), -1).reshape(-1, 2)
     offsets = step * ij @ axes
@@ -142,9 +149,8 @@ def ground_scan(view: RenderResult, photo: np.ndarray, up_world: np.ndarray, rad
         value, offset, moved_px = _refined(scorer, offsets[k], step, axes, px_per_m)
         if moved_px >= FAR_PX and value > rival:
             rival, rival_offset, rival_px = value, offset, moved_px
-    scored = sum(s.scored for s in scorers.values())
     return GroundScan(float(score), float(rival) if np.isfinite(rival) else float("nan"), rival_offset,
-                      float(rival_px), scored)
+                      float(rival_px), samples.scored)
 
 
 def _ground_axes(R_cam_from_world: np.ndarray, up_world: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
